@@ -1,0 +1,11 @@
+# Passive study: airspring in parallel with layout S2 (thesis Fig. 5.12, Table 5.2).
+# Minimises J1sup over the layout parameters (Section 6.1); k1 (and k2 in S6) fixed at k_e.
+name: passive_s2
+vehicle: {base: reference}
+layout: {type: S2}
+strategy: {type: passive}
+free:
+  layout.c1: {min: 1.0e2, max: 1.0e6, scale: log}
+  layout.b1: {min: 10, max: 1.0e5, scale: log}
+optimizer: {algorithm: ga, pop: 40, gens: 25}
+seed: 1

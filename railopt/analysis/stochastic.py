@@ -1,0 +1,136 @@
+"""Stationary response to the stochastic track, thesis 3.7.3.
+
+Two independent routes to the same covariances:
+
+* :func:`covariance` — Lyapunov equation with delayed, correlated inputs
+  (Eq. 3.99).  The white track velocity w(t) reaches wheelset j as
+  w(t - tau_j); for ``x' = A x + sum_j b_j w(t - tau_j)`` the stationary
+  covariance solves
+
+      A P + P A^T + q [ B B^T + sum_{i<j} ( e^{A (tau_j - tau_i)} b_i b_j^T + (.)^T ) ] = 0
+
+  (the leading wheelset's input column is propagated over the delay).
+* :func:`spectral` — integration of the cross-spectral densities over
+  positive frequencies (Eq. 3.94–3.95) with the delays as e^{-j w tau_j}.
+
+Both take a closed loop whose inputs are the track velocities ``vw1..vw4``
+and add the 20 Hz low-pass of each wheelset.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..linear import SSBatch, connect
+from ..track import Track, lowpass_block, noise_intensity, velocity_psd
+
+__all__ = ["with_track_filter", "covariance", "spectral", "psd", "is_stable", "delay_terms"]
+
+
+def with_track_filter(sys: SSBatch, track: Track) -> SSBatch:
+    """Prepend the four 20 Hz low-passes: inputs become the white velocities ``w1..w4``."""
+    lp = lowpass_block(track, sys.size)
+    return connect([sys, lp], {f"vw{j}": {f"vw{j}": 1.0} for j in range(1, 5)},
+                   [f"w{j}" for j in range(1, 5)], list(sys.outputs))
+
+
+def is_stable(A: np.ndarray, margin: float = 1e-9) -> np.ndarray:
+    """True where every eigenvalue has a negative real part (batched)."""
+    ok = np.all(np.isfinite(A), axis=(1, 2))
+    out = np.zeros(A.shape[0], dtype=bool)
+    if ok.any():
+        ev = np.linalg.eigvals(A[ok])
+        out[ok] = np.max(ev.real, axis=1) < -margin
+    return out
+
+
+def delay_terms(A: np.ndarray, B: np.ndarray, tau: np.ndarray, q: float) -> np.ndarray:
+    """Right-hand side ``Q`` of Eq. 3.99 for a batch (``A P + P A^T + Q = 0``)."""
+    tau = np.asarray(tau, dtype=float)
+    Q = np.einsum("pik,pjk->pij", B, B)
+    cache: dict[float, np.ndarray] = {}
+    for j in range(B.shape[2]):
+        for i in range(j):
+            d = round(float(tau[j] - tau[i]), 12)
+            if d not in cache:
+                cache[d] = sla.expm(A * d)
+            phib = np.einsum("pkl,pl->pk", cache[d], B[:, :, i])
+            cross = phib[:, :, None] * B[:, None, :, j]
+            Q += cross + np.swapaxes(cross, 1, 2)
+    return q * Q
+
+
+def covariance(sys: SSBatch, track: Track, tau: np.ndarray, outputs: list[str] | None = None):
+    """Covariance of the named outputs (positive-frequency convention).
+
+    Returns ``(Y, X, ok)``: ``Y`` the output covariance ``(P, p, p)``, ``X`` the
+    state covariance of the filtered system and ``ok`` the stable designs; for
+    unstable designs ``Y`` and ``X`` hold ``inf``.
+    """
+    full = with_track_filter(sys, track)
+    if outputs is not None:
+        full = full.select(outputs=outputs)
+    if np.any(full.D):
+        raise ValueError("covariance: outputs with direct feedthrough from white noise have infinite variance")
+    ok = is_stable(full.A)
+    P, n = full.size, full.nstates
+    X = np.full((P, n, n), np.inf)
+    if ok.any():
+        A, B = full.A[ok], full.B[ok]
+        Q = delay_terms(A, B, tau, noise_intensity(track))
+        X[ok] = np.stack([sla.solve_continuous_lyapunov(A[k], -Q[k]) for k in range(A.shape[0])])
+    Y = np.full((P, len(full.outputs), len(full.outputs)), np.inf)
+    Y[ok] = full.C[ok] @ X[ok] @ np.swapaxes(full.C[ok], 1, 2)
+    return Y, X, ok
+
+
+def frequency_grid() -> tuple[np.ndarray, np.ndarray]:
+    """Frequencies (Hz) and trapezoid weights for the positive-frequency integrals."""
+    pieces = [np.logspace(-4, 0, 801), np.arange(1.0, 120.0, 0.005), np.logspace(np.log10(120.0), 5, 3001)]
+    f = np.unique(np.concatenate(pieces))
+    w = np.zeros_like(f)
+    df = np.diff(f)
+    w[:-1] += df / 2
+    w[1:] += df / 2
+    return f, w
+
+
+def _responses(full: SSBatch, f: np.ndarray, tau: np.ndarray, k: int, chunk: int = 4000) -> np.ndarray:
+    """Response of every output to the common white input, H(j w) = sum_j H_j e^{-j w tau_j}."""
+    n = full.nstates
+    eye = np.eye(n)
+    out = np.empty((f.size, len(full.outputs)), dtype=complex)
+    for s in range(0, f.size, chunk):
+        w = 2 * np.pi * f[s:s + chunk]
+        M = 1j * w[:, None, None] * eye - full.A[k]
+        X = np.linalg.solve(M, np.broadcast_to(full.B[k], (w.size,) + full.B[k].shape))
+        H = full.C[k] @ X + full.D[k]                                   # (nw, p, 4)
+        out[s:s + chunk] = np.einsum("wpj,wj->wp", H, np.exp(-1j * w[:, None] * tau[None, :]))
+    return out
+
+
+def psd(sys: SSBatch, track: Track, tau: np.ndarray, f: np.ndarray, outputs: list[str]) -> np.ndarray:
+    """One-sided PSD of the named outputs at ``f`` (Hz), shape ``(P, nf, p)`` (Eq. 3.90)."""
+    full = with_track_filter(sys, track).select(outputs=outputs)
+    S = velocity_psd(track, f)
+    out = np.empty((full.size, f.size, len(outputs)))
+    for k in range(full.size):
+        H = _responses(full, f, np.asarray(tau, float), k)
+        out[k] = np.abs(H) ** 2 * S[:, None]
+    return out
+
+
+def spectral(sys: SSBatch, track: Track, tau: np.ndarray, outputs: list[str] | None = None):
+    """Output covariance by frequency-domain integration (independent of :func:`covariance`)."""
+    full = with_track_filter(sys, track)
+    if outputs is not None:
+        full = full.select(outputs=outputs)
+    ok = is_stable(full.A)
+    f, wts = frequency_grid()
+    S = velocity_psd(track, f)
+    p = len(full.outputs)
+    Y = np.full((full.size, p, p), np.inf)
+    for k in np.flatnonzero(ok):
+        H = _responses(full, f, np.asarray(tau, float), k)
+        Y[k] = np.einsum("w,wa,wb->ab", wts * S, H, H.conj()).real
+    return Y, ok

@@ -1,0 +1,156 @@
+"""railopt command line (typer).  Thin: parse, call, print.
+
+Commands of other concerns register themselves from their own modules
+(:mod:`railopt.cli_optimize`, :mod:`railopt.cli_plot`, :mod:`railopt.cli_quarter`).
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from .study import Study, StudyError, load_study
+
+app = typer.Typer(no_args_is_help=True, add_completion=False,
+                  help="Multiobjective design of railway secondary suspensions with inerters and active control.")
+
+
+class Method(str, Enum):
+    covariance = "covariance"
+    frequency = "frequency"
+
+
+StudyArg = Annotated[Path, typer.Argument(help="study YAML file", exists=False, dir_okay=False)]
+SetOpt = Annotated[Optional[list[str]], typer.Option("--set", help="override a value: path=value, e.g. layout.b1=600")]
+JsonOpt = Annotated[bool, typer.Option("--json", help="print JSON instead of a table")]
+
+
+def fail(message: str, code: int = 2) -> None:
+    """Print a one-line error to stderr and exit."""
+    typer.echo(f"error: {message}", err=True)
+    raise typer.Exit(code)
+
+
+def open_study(path: Path, sets: list[str] | None) -> Study:
+    try:
+        return load_study(path, sets or [])
+    except StudyError as exc:
+        fail(str(exc))
+
+
+def _clean(value):
+    """JSON-safe value (NaN/inf -> None, numpy -> python)."""
+    if hasattr(value, "item"):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+INDEX_LABELS = [
+    ("J1L_pct_g", "J1 leading", "%g"), ("J1M_pct_g", "J1 middle", "%g"), ("J1T_pct_g", "J1 trailing", "%g"),
+    ("J1sup_pct_g", "J1sup (worst)", "%g"), ("J2_cm", "J2 deflection", "cm"), ("J3_kN", "J3 active force", "kN"),
+    ("J3c_kN", "J3c commanded", "kN"), ("J3ac_kN", "J3ac applied", "kN"), ("J4_W", "J4 actuator power", "W"),
+    ("Ps_W", "P_s secondary", "W"), ("Pp_W", "P_p primary", "W"), ("sigmaD1_mm", "sigma z_D1", "mm"),
+    ("sigmaD2_mm", "sigma z_D2", "mm"), ("peakD1_mm", "gradient peak z_D1", "mm"),
+    ("peakD2_mm", "gradient peak z_D2", "mm"),
+]
+
+
+def eval_vertical(study: Study, method: str) -> dict:
+    """All indices of the study's design point (a dict of edge-unit values)."""
+    from .analysis.indices import evaluate
+    row = evaluate(study.design_values(), study.config, method).iloc[0].to_dict()
+    out = {k: _clean(v) for k, v in row.items()}
+    out["stable"] = bool(row["stable"])
+    return out
+
+
+@app.command("eval")
+def eval_cmd(study: StudyArg, set_: SetOpt = None, json_out: JsonOpt = False,
+             method: Annotated[Method, typer.Option(help="stochastic route")] = Method.covariance,
+             plot: Annotated[bool, typer.Option("--plot", help="draw PSDs, gradient response and admittance")] = False):
+    """Evaluate one design: print every index (J1–J4, P_s, P_p)."""
+    st = open_study(study, set_)
+    if st.kind != "vertical":
+        from .lateral.cli import eval_lateral
+        return eval_lateral(st, json_out)
+    out = eval_vertical(st, method.value)
+    out = {"study": st.name, "layout": st.config.layout, "strategy": st.config.strategy,
+           "actuator": st.config.actuator, "method": method.value, **out}
+    if plot:
+        from .cli_plot import plot_design
+        out["plots"] = plot_design(st)
+    if json_out:
+        typer.echo(json.dumps(out, indent=2))
+        return
+    typer.echo(f"{st.name}: layout {st.config.layout}, strategy {st.config.strategy}, "
+               f"actuator {st.config.actuator} ({method.value})")
+    if not out["stable"]:
+        typer.echo("  closed loop UNSTABLE: infeasible design, no indices")
+        return
+    for key, label, unit in INDEX_LABELS:
+        if key in out and out[key] is not None:
+            typer.echo(f"  {label:<22} {out[key]:>11.4f} {unit}")
+    if "plots" in out:
+        for p in out["plots"]:
+            typer.echo(f"  plot: {p}")
+
+
+@app.command("modes")
+def modes_cmd(study: StudyArg, set_: SetOpt = None, json_out: JsonOpt = False,
+              speeds: Annotated[Optional[str], typer.Option(help="lateral studies: speed range a:b:n in m/s")] = None,
+              plot: Annotated[bool, typer.Option("--plot", help="draw the gain responses (Fig. 3.9)")] = False):
+    """Natural and damped frequencies and damping ratios of the vehicle modes."""
+    st = open_study(study, set_)
+    if st.kind != "vertical":
+        from .lateral.cli import modes_lateral
+        return modes_lateral(st, json_out, speeds)
+    from .analysis.modes import modes
+    from .system import build
+    cl = build(st.design_values(), st.config)
+    rows = [{k: _clean(v) for k, v in r.items()} for r in modes(cl.sys, cl.values)]
+    plots = []
+    if plot:
+        from .cli_plot import plot_modes
+        plots = plot_modes(st)
+    if json_out:
+        typer.echo(json.dumps(rows if not plots else {"modes": rows, "plots": plots}, indent=2))
+        return
+    typer.echo(f"{st.name}: modes of the closed loop ({st.config.layout}, {st.config.strategy})")
+    typer.echo(f"  {'mode':<16} {'natural Hz':>10} {'damped Hz':>10} {'damping':>8}")
+    for r in rows:
+        typer.echo(f"  {r['name']:<16} {r['freq_hz']:>10.3f} {r['damped_freq_hz']:>10.3f} {r['damping_ratio']:>8.3f}")
+    for p in plots:
+        typer.echo(f"  plot: {p}")
+
+
+def _register_extensions() -> None:
+    for mod in ("cli_optimize", "cli_plot", "cli_quarter"):
+        try:
+            module = __import__(f"railopt.{mod}", fromlist=["register"])
+        except ImportError:
+            continue
+        register = getattr(module, "register", None)
+        if register:
+            register(app)
+
+
+_register_extensions()
+
+
+def main() -> None:
+    try:
+        app()
+    except StudyError as exc:  # defensive: every command should already catch these
+        typer.echo(f"error: {exc}", err=True)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()

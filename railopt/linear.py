@@ -1,0 +1,227 @@
+"""Batched linear state-space systems with named signals.
+
+A *batch* is a population of systems that share one wiring and differ only in
+numbers: ``A`` has shape ``(P, n, n)``, ``B`` ``(P, n, m)``, ``C`` ``(P, p, n)``
+and ``D`` ``(P, p, m)``.  Blocks are composed by signal name with
+:func:`connect` (the batched analogue of python-control's ``interconnect``), so
+that a vehicle, its passive networks, a controller and an actuator are wired by
+naming what feeds what, never by editing matrices by hand.
+
+    x' = A x + B u,    y = C x + D u
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping, Sequence
+
+import numpy as np
+
+__all__ = ["SSBatch", "append", "connect", "static_gain", "rename"]
+
+
+def _names(prefix: str, n: int) -> tuple[str, ...]:
+    return tuple(f"{prefix}{i}" for i in range(n))
+
+
+@dataclass(frozen=True)
+class SSBatch:
+    """A population of continuous-time state-space systems with named signals."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    states: tuple[str, ...]
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+
+    def __post_init__(self):
+        P, n, m, p = self.A.shape[0], self.A.shape[1], self.B.shape[2], self.C.shape[1]
+        shapes = {"A": (P, n, n), "B": (P, n, m), "C": (P, p, n), "D": (P, p, m)}
+        for key, shape in shapes.items():
+            if getattr(self, key).shape != shape:
+                raise ValueError(f"SSBatch: {key} has shape {getattr(self, key).shape}, expected {shape}")
+        for key, count in (("states", n), ("inputs", m), ("outputs", p)):
+            names = getattr(self, key)
+            if len(names) != count or len(set(names)) != count:
+                raise ValueError(f"SSBatch: {key} must be {count} unique names, got {names}")
+
+    # -- construction -------------------------------------------------------
+    @classmethod
+    def from_arrays(cls, A, B, C, D, states=None, inputs=None, outputs=None, prefix="x"):
+        """Build a batch from arrays with or without a leading batch axis."""
+        A, B, C, D = (np.asarray(M, dtype=float) for M in (A, B, C, D))
+        if A.ndim == 2:
+            A, B, C, D = A[None], B[None], C[None], D[None]
+        P = max(M.shape[0] for M in (A, B, C, D))
+        A, B, C, D = (np.broadcast_to(M, (P,) + M.shape[1:]).copy() for M in (A, B, C, D))
+        n, m, p = A.shape[1], B.shape[2], C.shape[1]
+        return cls(A, B, C, D,
+                   tuple(states) if states is not None else _names(prefix, n),
+                   tuple(inputs) if inputs is not None else _names("u", m),
+                   tuple(outputs) if outputs is not None else _names("y", p))
+
+    # -- properties ---------------------------------------------------------
+    @property
+    def size(self) -> int:
+        """Number of systems in the batch (population size)."""
+        return self.A.shape[0]
+
+    @property
+    def nstates(self) -> int:
+        return self.A.shape[1]
+
+    def input_index(self, names: Sequence[str]) -> list[int]:
+        return [_index(self.inputs, nm, "input") for nm in names]
+
+    def output_index(self, names: Sequence[str]) -> list[int]:
+        return [_index(self.outputs, nm, "output") for nm in names]
+
+    def state_index(self, names: Sequence[str]) -> list[int]:
+        return [_index(self.states, nm, "state") for nm in names]
+
+    def select(self, inputs: Sequence[str] | None = None, outputs: Sequence[str] | None = None) -> "SSBatch":
+        """Sub-system with the named inputs and outputs (in that order)."""
+        iu = self.input_index(inputs) if inputs is not None else list(range(len(self.inputs)))
+        iy = self.output_index(outputs) if outputs is not None else list(range(len(self.outputs)))
+        return SSBatch(self.A, self.B[:, :, iu], self.C[:, iy, :], self.D[:, iy][:, :, iu],
+                       self.states, tuple(self.inputs[i] for i in iu), tuple(self.outputs[i] for i in iy))
+
+    def take(self, idx) -> "SSBatch":
+        """Systems ``idx`` of the batch (fancy index or slice)."""
+        idx = np.atleast_1d(np.arange(self.size)[idx])
+        return SSBatch(self.A[idx], self.B[idx], self.C[idx], self.D[idx], self.states, self.inputs, self.outputs)
+
+    def broadcast(self, P: int) -> "SSBatch":
+        if self.size == P:
+            return self
+        if self.size != 1:
+            raise ValueError(f"cannot broadcast a batch of {self.size} systems to {P}")
+        return SSBatch(*(np.repeat(M, P, axis=0) for M in (self.A, self.B, self.C, self.D)),
+                       self.states, self.inputs, self.outputs)
+
+    def freqresp(self, omega: np.ndarray) -> np.ndarray:
+        """Frequency response ``C (jw I - A)^-1 B + D``, shape ``(P, nw, p, m)``."""
+        omega = np.asarray(omega, dtype=float)
+        n = self.nstates
+        eye = np.eye(n)
+        out = np.empty((self.size, omega.size, len(self.outputs), len(self.inputs)), dtype=complex)
+        for k in range(self.size):
+            M = 1j * omega[:, None, None] * eye - self.A[k]
+            X = np.linalg.solve(M, np.broadcast_to(self.B[k], (omega.size,) + self.B[k].shape))
+            out[k] = self.C[k] @ X + self.D[k]
+        return out
+
+
+def _index(names: Sequence[str], name: str, kind: str) -> int:
+    try:
+        return names.index(name)
+    except ValueError:
+        raise KeyError(f"no {kind} named {name!r}; have {list(names)}") from None
+
+
+def static_gain(D: np.ndarray, inputs: Sequence[str], outputs: Sequence[str]) -> SSBatch:
+    """A memoryless block ``y = D u`` (batch axis first)."""
+    D = np.asarray(D, dtype=float)
+    if D.ndim == 2:
+        D = D[None]
+    P = D.shape[0]
+    return SSBatch(np.zeros((P, 0, 0)), np.zeros((P, 0, D.shape[2])), np.zeros((P, D.shape[1], 0)), D,
+                   (), tuple(inputs), tuple(outputs))
+
+
+def append(*blocks: SSBatch) -> SSBatch:
+    """Block-diagonal union of blocks (no connections); names must not clash."""
+    P = max(b.size for b in blocks)
+    blocks = [b.broadcast(P) for b in blocks]
+    n = [b.nstates for b in blocks]
+    m = [len(b.inputs) for b in blocks]
+    p = [len(b.outputs) for b in blocks]
+    A = np.zeros((P, sum(n), sum(n)))
+    B = np.zeros((P, sum(n), sum(m)))
+    C = np.zeros((P, sum(p), sum(n)))
+    D = np.zeros((P, sum(p), sum(m)))
+    i = j = k = 0
+    for b, ni, mi, pi in zip(blocks, n, m, p):
+        A[:, i:i + ni, i:i + ni] = b.A
+        B[:, i:i + ni, j:j + mi] = b.B
+        C[:, k:k + pi, i:i + ni] = b.C
+        D[:, k:k + pi, j:j + mi] = b.D
+        i, j, k = i + ni, j + mi, k + pi
+    return SSBatch(A, B, C, D,
+                   sum((b.states for b in blocks), ()),
+                   sum((b.inputs for b in blocks), ()),
+                   sum((b.outputs for b in blocks), ()))
+
+
+def connect(blocks: Sequence[SSBatch],
+            connections: Mapping[str, Mapping[str, float] | str],
+            inputs: Mapping[str, Mapping[str, float] | str] | Sequence[str],
+            outputs: Sequence[str]) -> SSBatch:
+    """Interconnect blocks by signal name.
+
+    Parameters
+    ----------
+    blocks : the blocks (their state, input and output names must be unique).
+    connections : ``{block_input: {block_output: gain, ...}}`` or
+        ``{block_input: block_output}``; a block input is the weighted sum of
+        the named block outputs (plus any external inputs feeding it).
+    inputs : external inputs: ``{external_name: {block_input: gain}}`` or a
+        list of block input names exposed as they are.
+    outputs : block output names exposed as outputs of the result.
+
+    Returns the closed system; an algebraic loop is solved exactly and an
+    ill-posed one (``I - D K`` singular) raises ``ValueError``.
+
+    With block-diagonal ``(A, B, C, D)``, internal feedback ``u = K y + E w``:
+    ``y = L (C x + D E w)``, ``L = (I - D K)^-1``, so
+    ``A_cl = A + B K L C``, ``B_cl = B (E + K L D E)``, ``C_cl = S L C``,
+    ``D_cl = S L D E`` with ``S`` selecting the exposed outputs.
+    """
+    sys = append(*blocks)
+    P = sys.size
+    nu, ny = len(sys.inputs), len(sys.outputs)
+    K = np.zeros((nu, ny))
+    for dest, srcs in connections.items():
+        if isinstance(srcs, str):
+            srcs = {srcs: 1.0}
+        iu = _index(sys.inputs, dest, "block input")
+        for src, gain in srcs.items():
+            K[iu, _index(sys.outputs, src, "block output")] += gain
+    if not isinstance(inputs, Mapping):
+        inputs = {name: {name: 1.0} for name in inputs}
+    ext = list(inputs)
+    E = np.zeros((nu, len(ext)))
+    for j, name in enumerate(ext):
+        dests = inputs[name]
+        if isinstance(dests, str):
+            dests = {dests: 1.0}
+        for dest, gain in dests.items():
+            E[_index(sys.inputs, dest, "block input"), j] += gain
+    S = np.zeros((len(outputs), ny))
+    for i, name in enumerate(outputs):
+        S[i, _index(sys.outputs, name, "block output")] = 1.0
+    Lmat = np.eye(ny) - sys.D @ K
+    try:
+        L = np.linalg.inv(Lmat)
+    except np.linalg.LinAlgError:
+        raise ValueError("connect: ill-posed algebraic loop (I - D K singular)") from None
+    LC = L @ sys.C
+    LDE = L @ (sys.D @ E)
+    A = sys.A + sys.B @ (K @ LC)
+    B = sys.B @ (E + K @ LDE)
+    C = S @ LC
+    D = S @ LDE
+    return SSBatch(A, B, C, D, sys.states, tuple(ext), tuple(outputs))
+
+
+def rename(sys: SSBatch, states=None, inputs=None, outputs=None) -> SSBatch:
+    """Copy of ``sys`` with signals renamed: a mapping old -> new, or a prefix string for states."""
+    def _apply(names, spec):
+        if spec is None:
+            return names
+        if isinstance(spec, str):
+            return tuple(f"{spec}{n}" for n in names)
+        return tuple(spec.get(n, n) for n in names)
+    return SSBatch(sys.A, sys.B, sys.C, sys.D, _apply(sys.states, states), _apply(sys.inputs, inputs),
+                   _apply(sys.outputs, outputs))

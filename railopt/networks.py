@@ -1,0 +1,382 @@
+"""Passive mechanical networks of springs, dampers and inerters.
+
+A network is written the way a dynamicist draws it: ``k1 - c1 - b1`` is a
+spring, a damper and an inerter in series; ``|`` (or ``∥``) is parallel and
+binds tighter than ``-`` (or ``–``); parentheses group.  The first letter of a
+name gives the element: ``k`` spring (N/m), ``c`` damper (N s/m), ``b`` inerter
+(kg).  The admittance (force / relative velocity) follows from the element
+admittances k/s, c and b s (thesis Section 2.3, Smith's force-current analogy):
+parallel admittances add, series impedances add.
+
+Every network of such elements with non-negative values is positive real, so a
+network written here is passive by construction; :func:`is_positive_real`
+checks any rational admittance numerically.
+
+For simulation a network's admittance ``Y(s)`` is split (:func:`decompose`) as
+
+    Y(s) = k0 / s + c0 + b0 s + Y_r(s)                                   (*)
+
+with ``Y_r`` strictly proper and free of a pole at s = 0: k0 is the static
+stiffness, c0 a direct damper, b0 a direct inerter (added to the mass matrix
+exactly) and ``Y_r`` a small state-space block driven by the relative velocity.
+This is how the airspring (Fig. 3.3a, 3.4) and the layouts S0–S6 (Fig. 5.12,
+Table 5.2) enter the vehicle model.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+
+from .linear import SSBatch
+
+__all__ = [
+    "Element", "Series", "Parallel", "parse_network", "admittance_poly", "admittance",
+    "decompose", "Decomposed", "LayoutSpec", "ParamSpec", "LAYOUTS", "is_positive_real",
+    "NetworkError",
+]
+
+
+class NetworkError(ValueError):
+    """A network expression that cannot be parsed or realised."""
+
+
+# ---------------------------------------------------------------------------
+# network tree and parser
+# ---------------------------------------------------------------------------
+_KIND = {"k": "spring", "c": "damper", "b": "inerter"}
+
+
+@dataclass(frozen=True)
+class Element:
+    name: str
+
+    @property
+    def kind(self) -> str:
+        return _KIND[self.name[0]]
+
+    def names(self) -> list[str]:
+        return [self.name]
+
+    def __str__(self) -> str:
+        return self.name
+
+
+@dataclass(frozen=True)
+class Series:
+    parts: tuple
+
+    def names(self) -> list[str]:
+        return [n for p in self.parts for n in p.names()]
+
+    def __str__(self) -> str:
+        return " - ".join(_wrap(p) for p in self.parts)
+
+
+@dataclass(frozen=True)
+class Parallel:
+    parts: tuple
+
+    def names(self) -> list[str]:
+        return [n for p in self.parts for n in p.names()]
+
+    def __str__(self) -> str:
+        return " | ".join(_wrap(p) for p in self.parts)
+
+
+def _wrap(p) -> str:
+    return f"({p})" if isinstance(p, (Series, Parallel)) else str(p)
+
+
+_TOKEN = re.compile(r"\s*(?:([A-Za-z][A-Za-z0-9_]*)|(\()|(\))|([-–|∥]))")
+
+
+def parse_network(text: str):
+    """Parse ``"k1 - (c1 | k2) - b1"`` into a tree (see module docstring)."""
+    tokens, pos = [], 0
+    text = text.strip()
+    while pos < len(text):
+        m = _TOKEN.match(text, pos)
+        if not m or m.end() == pos:
+            raise NetworkError(f"cannot read network {text!r} at position {pos}: {text[pos:pos + 10]!r}")
+        name, lp, rp, op = m.groups()
+        if name:
+            if name[0] not in _KIND:
+                raise NetworkError(f"element {name!r} in {text!r}: names start with k (spring), c (damper) or b (inerter)")
+            tokens.append(("name", name))
+        elif lp:
+            tokens.append(("(", lp))
+        elif rp:
+            tokens.append((")", rp))
+        else:
+            tokens.append(("op", "-" if op in "-–" else "|"))
+        pos = m.end()
+        while pos < len(text) and text[pos].isspace():
+            pos += 1
+    if not tokens:
+        raise NetworkError("empty network expression")
+    i = 0
+
+    def expr():
+        nonlocal i
+        parts = [term()]
+        while i < len(tokens) and tokens[i] == ("op", "-"):
+            i += 1
+            parts.append(term())
+        return parts[0] if len(parts) == 1 else Series(tuple(parts))
+
+    def term():
+        nonlocal i
+        parts = [factor()]
+        while i < len(tokens) and tokens[i] == ("op", "|"):
+            i += 1
+            parts.append(factor())
+        return parts[0] if len(parts) == 1 else Parallel(tuple(parts))
+
+    def factor():
+        nonlocal i
+        if i >= len(tokens):
+            raise NetworkError(f"network {text!r} ends too early")
+        kind, val = tokens[i]
+        if kind == "name":
+            i += 1
+            return Element(val)
+        if kind == "(":
+            i += 1
+            node = expr()
+            if i >= len(tokens) or tokens[i][0] != ")":
+                raise NetworkError(f"missing ')' in network {text!r}")
+            i += 1
+            return node
+        raise NetworkError(f"unexpected {val!r} in network {text!r}")
+
+    tree = expr()
+    if i != len(tokens):
+        raise NetworkError(f"unexpected {tokens[i][1]!r} in network {text!r}")
+    names = tree.names()
+    if len(set(names)) != len(names):
+        raise NetworkError(f"network {text!r} names an element twice")
+    return tree
+
+
+# ---------------------------------------------------------------------------
+# batched polynomial arithmetic (ascending coefficients, batch axis first)
+# ---------------------------------------------------------------------------
+def _pmul(a, b):
+    P = max(a.shape[0], b.shape[0])
+    out = np.zeros((P, a.shape[1] + b.shape[1] - 1))
+    for i in range(a.shape[1]):
+        out[:, i:i + b.shape[1]] += a[:, i:i + 1] * b
+    return out
+
+
+def _padd(a, b):
+    n = max(a.shape[1], b.shape[1])
+    P = max(a.shape[0], b.shape[0])
+    out = np.zeros((P, n))
+    out[:, :a.shape[1]] += a
+    out[:, :b.shape[1]] += b
+    return out
+
+
+def _trim(num, den):
+    """Cancel common factors s (both constant terms zero for every design)."""
+    while num.shape[1] > 1 and den.shape[1] > 1 and not np.any(num[:, 0]) and not np.any(den[:, 0]):
+        num, den = num[:, 1:], den[:, 1:]
+    while num.shape[1] > 1 and not np.any(num[:, -1]):
+        num = num[:, :-1]
+    while den.shape[1] > 1 and not np.any(den[:, -1]):
+        den = den[:, :-1]
+    return num, den
+
+
+def admittance_poly(tree, values: Mapping[str, np.ndarray]):
+    """Admittance ``Y(s) = num(s) / den(s)`` as ascending coefficient arrays ``(P, deg+1)``."""
+    if isinstance(tree, Element):
+        try:
+            v = np.atleast_1d(np.asarray(values[tree.name], dtype=float))[:, None]
+        except KeyError:
+            raise NetworkError(f"no value for network element {tree.name!r}") from None
+        one, zero = np.ones_like(v), np.zeros_like(v)
+        if tree.kind == "spring":
+            return v, np.hstack([zero, one])
+        if tree.kind == "damper":
+            return v, one
+        return np.hstack([zero, v]), one
+    polys = [admittance_poly(p, values) for p in tree.parts]
+    num, den = polys[0]
+    for n2, d2 in polys[1:]:
+        if isinstance(tree, Parallel):
+            num, den = _padd(_pmul(num, d2), _pmul(n2, den)), _pmul(den, d2)
+        else:  # series: 1/Y = 1/Y1 + 1/Y2
+            num, den = _pmul(num, n2), _padd(_pmul(num, d2), _pmul(n2, den))
+        num, den = _trim(num, den)
+    return num, den
+
+
+def polyval_asc(c: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Evaluate ascending-coefficient polynomials ``(P, d+1)`` at ``s`` -> ``(P, ns)``."""
+    out = np.zeros((c.shape[0], np.size(s)), dtype=complex)
+    for k in range(c.shape[1] - 1, -1, -1):
+        out = out * np.asarray(s)[None, :] + c[:, k:k + 1]
+    return out
+
+
+def admittance(tree, values: Mapping[str, np.ndarray], s: np.ndarray) -> np.ndarray:
+    """Complex admittance at the points ``s``, shape ``(P, ns)``."""
+    num, den = admittance_poly(tree, values)
+    return polyval_asc(num, s) / polyval_asc(den, s)
+
+
+def is_positive_real(num: np.ndarray, den: np.ndarray, f=None, tol: float = 1e-9) -> np.ndarray:
+    """Numerical positive-real check: Re Y(j w) >= 0 on a frequency grid and no RHP pole."""
+    f = np.logspace(-3, 4, 700) if f is None else f
+    Y = polyval_asc(num, 2j * np.pi * f) / polyval_asc(den, 2j * np.pi * f)
+    ok = np.all(Y.real >= -tol * np.abs(Y).max(axis=1, keepdims=True), axis=1)
+    for i in range(den.shape[0]):
+        roots = np.roots(den[i, ::-1]) if den.shape[1] > 1 else np.array([])
+        ok[i] &= bool(np.all(roots.real <= 1e-9 * (1 + np.abs(roots))))
+    return ok
+
+
+# ---------------------------------------------------------------------------
+# decomposition (*) and realisation
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Decomposed:
+    """``Y(s) = k0/s + c0 + b0 s + Y_r(s)`` for a population; ``Y_r`` as a block."""
+
+    k0: np.ndarray
+    c0: np.ndarray
+    b0: np.ndarray
+    residual: SSBatch          # input 'v' (relative velocity), output 'F'
+    ok: np.ndarray             # False where the design could not be realised
+
+
+def decompose(tree, values: Mapping[str, np.ndarray], P: int | None = None, prefix: str = "net") -> Decomposed:
+    """Split a network's admittance as in (*) and realise ``Y_r`` (controllable form, frequency-scaled)."""
+    num, den = admittance_poly(tree, values)
+    if P is None:
+        P = max(num.shape[0], den.shape[0])
+    num = np.broadcast_to(num, (P, num.shape[1])).copy()
+    den = np.broadcast_to(den, (P, den.shape[1])).copy()
+    k0 = np.zeros(P)
+    # pole at s = 0 (static stiffness)
+    if den.shape[1] > 1 and not np.any(den[:, 0]):
+        d1 = den[:, 1:]
+        if not np.all(d1[:, 0] != 0):
+            raise NetworkError(f"network {tree}: admittance has a double pole at s = 0 (not a mechanical network)")
+        k0 = num[:, 0] / d1[:, 0]
+        rem = _padd(num, -k0[:, None] * d1)
+        num, den = rem[:, 1:] if rem.shape[1] > 1 else np.zeros((P, 1)), d1
+    # polynomial part (direct damper and inerter)
+    N = den.shape[1] - 1
+    lead = den[:, -1]
+    ok = np.abs(lead) > 1e-300
+    safe = np.where(ok, lead, 1.0)
+    den = den / safe[:, None]
+    num = num / safe[:, None]
+    c0 = np.zeros(P)
+    b0 = np.zeros(P)
+    if num.shape[1] - 1 > N + 1:
+        raise NetworkError(f"network {tree}: admittance grows faster than b s (not a mechanical network)")
+    if num.shape[1] - 1 == N + 1:
+        b0 = num[:, -1].copy()
+        num = _padd(num, -_pmul(b0[:, None], np.hstack([np.zeros((P, 1)), den])))[:, :-1]
+    if num.shape[1] - 1 == N:
+        c0 = num[:, -1].copy()
+        num = _padd(num, -c0[:, None] * den)[:, :N] if N > 0 else np.zeros((P, 1))
+    r = np.zeros((P, N))
+    r[:, :min(N, num.shape[1])] = num[:, :N]
+    # controllable canonical form in sigma = s / w0, then rescaled (better conditioned)
+    if N == 0:
+        res = SSBatch(np.zeros((P, 0, 0)), np.zeros((P, 0, 1)), np.zeros((P, 1, 0)), np.zeros((P, 1, 1)),
+                      (), ("v",), ("F",))
+    else:
+        d0 = np.abs(den[:, 0])
+        w0 = np.where(d0 > 0, d0 ** (1.0 / N), 1.0)
+        w0 = np.where(np.isfinite(w0) & (w0 > 0), w0, 1.0)
+        powers = w0[:, None] ** (np.arange(N + 1) - N)[None, :]
+        dt = den * powers
+        rt = r * powers[:, :N]
+        A = np.zeros((P, N, N))
+        A[:, np.arange(N - 1), np.arange(1, N)] = 1.0
+        A[:, -1, :] = -dt[:, :N]
+        A *= w0[:, None, None]
+        B = np.zeros((P, N, 1))
+        B[:, -1, 0] = 1.0
+        C = (rt * w0[:, None])[:, None, :]
+        res = SSBatch(A, B, C, np.zeros((P, 1, 1)), tuple(f"{prefix}_x{i}" for i in range(N)), ("v",), ("F",))
+    ok &= np.all(np.isfinite(res.A), axis=(1, 2)) & np.all(np.isfinite(res.C), axis=(1, 2))
+    return Decomposed(k0, c0, b0, res, ok)
+
+
+# ---------------------------------------------------------------------------
+# layouts S0–S6 (Fig. 5.12, Table 5.2)
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ParamSpec:
+    """A design parameter: unit, default (number or name of a vehicle value), bounds, scale."""
+
+    name: str
+    unit: str
+    default: float | str
+    bounds: tuple[float, float]
+    log: bool = True
+    fixed: bool = False          # fixed by default (e.g. k1 = k_e); still settable
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class LayoutSpec:
+    name: str
+    network: str | None          # None: airspring only (S0)
+    params: tuple[ParamSpec, ...] = field(default_factory=tuple)
+    doc: str = ""
+
+    @property
+    def tree(self):
+        return parse_network(self.network) if self.network else None
+
+    def param(self, name: str) -> ParamSpec:
+        for p in self.params:
+            if p.name == name:
+                return p
+        raise KeyError(name)
+
+
+def _k(name, fixed=True, default="k_e", bounds=(1e5, 1e8)):
+    return ParamSpec(name, "N/m", default, bounds, True, fixed, "series (bush end) stiffness")
+
+
+_B = dict(unit="kg", bounds=(10.0, 1e5))
+_C = dict(unit="N s/m", bounds=(1e2, 1e6))
+
+LAYOUTS: dict[str, LayoutSpec] = {
+    "S0": LayoutSpec("S0", None, (), "airspring only"),
+    "S1": LayoutSpec("S1", "k_b1 - c_b1 - b1", (
+        _k("k_b1"),
+        ParamSpec("c_b1", "N s/m", "c_b1", (1e2, 1e6), True, True, "parasitic damping of the inerter device"),
+        ParamSpec("b1", default=2000.0, doc="inertance", **_B)),
+        "inerter device with parasitic damping and end stiffness"),
+    "S2": LayoutSpec("S2", "k1 - c1 - b1", (
+        _k("k1"), ParamSpec("c1", default=3e4, **_C), ParamSpec("b1", default=2000.0, **_B)),
+        "spring, damper and inerter in series"),
+    "S3": LayoutSpec("S3", "k1 - b1 - (c1 | k2)", (
+        _k("k1"), ParamSpec("b1", default=2000.0, **_B), ParamSpec("c1", default=3e4, **_C),
+        _k("k2", fixed=False, default=2e5, bounds=(1e3, 1e7))),
+        "hydraulic device equivalent: inerter in series with a spring-damper"),
+    "S4": LayoutSpec("S4", "k1 - (b2 | (b1 - c1))", (
+        _k("k1"), ParamSpec("b1", default=2000.0, **_B), ParamSpec("c1", default=3e4, **_C),
+        ParamSpec("b2", default=500.0, **_B)),
+        "hydraulic device equivalent: inerter in parallel with inerter-damper"),
+    "S5": LayoutSpec("S5", "k1 - (c2 | (c1 - (k2 | b1)))", (
+        _k("k1"), ParamSpec("c1", default=3e4, **_C), ParamSpec("c2", default=5e3, **_C),
+        _k("k2", fixed=False, default=2e5, bounds=(1e3, 1e7)), ParamSpec("b1", default=2000.0, **_B))),
+    "S6": LayoutSpec("S6", "(k1 - c1 - b1) | (k2 - c2 - b2)", (
+        _k("k1"), ParamSpec("c1", default=3e4, **_C), ParamSpec("b1", default=2000.0, **_B),
+        _k("k2"), ParamSpec("c2", default=1e4, **_C), ParamSpec("b2", default=500.0, **_B)),
+        "two spring-damper-inerter branches in parallel"),
+}

@@ -1,0 +1,122 @@
+"""From design values to closed-loop systems (data flow: study -> systems).
+
+:func:`build` wires, by signal name, the side-view vehicle, the passive
+secondary network at each bogie (airspring in parallel with the layout), the
+controller and the actuator into one batch whose inputs are the track
+velocities ``vw1..vw4`` at the wheelsets.  Its outputs are the plant outputs
+of :func:`railopt.vehicle.side_view` plus ``Fs1, Fs2`` (passive secondary force
+less its inerter term, for the dissipated power), ``Fc1, Fc2`` (commanded) and
+``Fa1, Fa2`` (applied actuator forces).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+from .controllers import ACTUATORS, STRATEGIES
+from .linear import SSBatch, connect, rename, static_gain
+from .networks import LAYOUTS, Parallel, decompose, parse_network
+from .track import Track
+from .vehicle import AIRSPRINGS, side_view
+
+__all__ = ["Config", "ClosedLoop", "build", "build_plant", "secondary_network"]
+
+
+@dataclass(frozen=True)
+class Config:
+    """The structural choices of a study (everything but the numbers)."""
+
+    layout: str = "S0"
+    network: str | None = None          # user-written network (layout 'custom')
+    airspring: str = "nishimura"
+    strategy: str = "passive"
+    actuator: str = "ideal"
+    track: Track = Track()
+
+    @property
+    def layout_network(self) -> str | None:
+        if self.layout == "custom":
+            return self.network
+        return LAYOUTS[self.layout].network
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    sys: SSBatch            # inputs vw1..vw4
+    ok: np.ndarray          # realisable designs (stability is checked downstream)
+    values: Mapping[str, np.ndarray]
+    config: Config
+
+
+def secondary_network(config: Config):
+    """Tree of the whole passive secondary at one bogie: airspring ∥ layout."""
+    air = parse_network(AIRSPRINGS[config.airspring])
+    net = config.layout_network
+    return air if not net else Parallel((air, parse_network(net)))
+
+
+def _population(values: Mapping[str, np.ndarray]) -> int:
+    return max(np.size(v) for v in values.values())
+
+
+def as_arrays(values: Mapping[str, float | np.ndarray], P: int | None = None) -> dict[str, np.ndarray]:
+    """Broadcast every value to an array ``(P,)``."""
+    P = P or _population(values)
+    return {k: np.broadcast_to(np.asarray(v, dtype=float), (P,)).copy() if np.ndim(v) <= 1 else np.asarray(v)
+            for k, v in values.items()}
+
+
+def build_plant(values: Mapping[str, np.ndarray], config: Config) -> tuple[SSBatch, np.ndarray]:
+    """Vehicle with its passive secondary: inputs ``vw1..4, Fu1, Fu2``."""
+    values = as_arrays(values)
+    P = _population(values)
+    dec = decompose(secondary_network(config), values, P, prefix="sec")
+    veh = side_view(values, dec.k0, dec.c0, dec.b0)
+    blocks = [veh]
+    conn: dict = {}
+    for i in (1, 2):
+        net = rename(dec.residual, states=f"b{i}_", inputs={"v": f"v_net{i}"}, outputs={"F": f"F_net{i}"})
+        blocks.append(net)
+        conn[f"v_net{i}"] = {f"zDdot{i}": 1.0}
+        conn[f"F{i}"] = {f"F_net{i}": 1.0}
+    # passive force less the inerter term: Fs = k0 zD + c0 zD' + F_net
+    blocks.append(static_gain(np.tile(np.eye(2, 4) + np.eye(2, 4, 2), (P, 1, 1)),
+                              ("sFk1", "sFk2", "sFn1", "sFn2"), ("Fs1", "Fs2")))
+    for i in (1, 2):
+        conn[f"sFk{i}"] = {f"Fk{i}": 1.0}
+        conn[f"sFn{i}"] = {f"F_net{i}": 1.0}
+    inputs = {f"vw{j}": {f"vw{j}": 1.0} for j in range(1, 5)}
+    inputs.update({f"Fu{i}": {f"F{i}": 1.0} for i in (1, 2)})
+    outputs = list(veh.outputs) + ["Fs1", "Fs2"]
+    return connect(blocks, conn, inputs, outputs), dec.ok
+
+
+def build(values: Mapping[str, np.ndarray], config: Config) -> ClosedLoop:
+    """Closed loop for a population of designs (all values arrays ``(P,)`` or scalars)."""
+    values = as_arrays(values)
+    plant, ok = build_plant(values, config)
+    P = plant.size
+    strategy = STRATEGIES[config.strategy]
+    ctrl = strategy.build(values, plant, config.track) if strategy.build else None
+    if ctrl is None:
+        ctrl = static_gain(np.zeros((P, 2, 0)), (), ("Fc1", "Fc2"))
+    act_spec = ACTUATORS[config.actuator]
+    act = act_spec.build(values, plant, config.track) if act_spec.build else None
+    if act is None:
+        act = static_gain(np.tile(np.eye(2), (P, 1, 1)), ("Fc_in1", "Fc_in2"), ("Fa1", "Fa2"))
+    conn: dict = {}
+    for name in ctrl.inputs:
+        conn[name] = {name.split(":", 1)[-1]: 1.0} if ":" in name else {name: 1.0}
+    for name in act.inputs:
+        if name.startswith("Fc_in"):
+            conn[name] = {f"Fc{name[-1]}": 1.0}
+        else:
+            conn[name] = {name.split(":", 1)[-1]: 1.0}
+    plant = rename(plant, inputs={"Fu1": "Fu_in1", "Fu2": "Fu_in2"})
+    conn["Fu_in1"] = {"Fa1": 1.0}
+    conn["Fu_in2"] = {"Fa2": 1.0}
+    outputs = list(plant.outputs) + ["Fc1", "Fc2", "Fa1", "Fa2"]
+    sys = connect([plant, ctrl, act], conn, [f"vw{j}" for j in range(1, 5)], outputs)
+    return ClosedLoop(sys, ok, values, config)

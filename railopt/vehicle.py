@@ -1,0 +1,161 @@
+"""Side-view (bounce + pitch) railway vehicle, thesis Ch. 3.
+
+Body (z_v, beta_v), two bogies (z_b1, beta_b1, z_b2, beta_b2) and four
+wheelsets that follow the track, z_wj(t) = delta(t - tau_j) (Eq. 3.4–3.9).
+Wheelset 1 leads; bogie 1 is under the leading end of the body (+l_v).
+
+Coordinates relative to the track.  The suspension is statically determinate
+(two primary deflections per bogie, two secondary deflections for the body), so
+the six deflections
+
+    e_pj = z_bi + s_j l_b beta_bi - z_wj          (primary, Eq. 3.24)
+    z_Di = z_bi - (z_v + s_i l_v beta_v)           (secondary, Eq. 3.102)
+
+together with the six absolute velocities form a complete state without the
+track-displacement integrators that would make the covariance problem
+singular (SPEC §1).  Inputs are the track *velocities* at the wheelsets.
+
+The secondary at each bogie is one passive network (airspring in parallel
+with the layout, see :mod:`railopt.networks`) split into k0/s + c0 + b0 s +
+Y_r(s): k0, c0 enter the stiffness and damping matrices, b0 the mass matrix
+(an ideal inerter handled exactly) and Y_r is a separate block whose force,
+together with any actuator force, enters through the inputs F1, F2.  The force
+convention is that of Eq. 3.38: a positive secondary force pushes the body up
+and the bogie down, so a spring gives F = k z_D.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .linear import SSBatch
+
+__all__ = ["VEHICLE_KEYS", "AIRSPRINGS", "side_view", "MECH_STATES", "COORDS", "delays"]
+
+#: vehicle parameters, unit and meaning (values: configs/vehicle/reference.yaml)
+VEHICLE_KEYS: dict[str, tuple[str, str]] = {
+    "m_v": ("kg", "vehicle body mass"),
+    "I_vy": ("kg m^2", "body pitch inertia"),
+    "m_b": ("kg", "bogie mass"),
+    "I_by": ("kg m^2", "bogie pitch inertia"),
+    "l_v": ("m", "semi-spacing of secondary suspensions"),
+    "l_b": ("m", "semi-spacing of wheelsets"),
+    "k_a": ("N/m", "airspring change-of-area stiffness"),
+    "k_s": ("N/m", "airspring bag stiffness"),
+    "k_r": ("N/m", "airspring reservoir stiffness"),
+    "c_r": ("N s/m", "airspring orifice damping"),
+    "c_g": ("N s/m", "pipework loss coefficient (inerter-based airspring)"),
+    "b_g": ("kg", "air inertance (inerter-based airspring)"),
+    "k_p": ("N/m", "primary stiffness per wheelset"),
+    "c_p": ("N s/m", "primary damping per wheelset"),
+    "k_e": ("N/m", "bush end-stiffness of an inerter device"),
+    "c_b1": ("N s/m", "parasitic damping of the S1 inerter device"),
+}
+
+#: airspring models as networks: Nishimura (Fig. 3.3a, Eq. 3.71) and the
+#: inerter-based model (Fig. 3.4, Eq. 3.27–3.32: b_g in series with c_g across k_r)
+AIRSPRINGS: dict[str, str] = {
+    "nishimura": "k_a | (k_s - (k_r | c_r))",
+    "inerter_based": "k_a | (k_s - (k_r | c_r | (c_g - b_g)))",
+}
+
+COORDS = ("z_v", "beta_v", "z_b1", "beta_b1", "z_b2", "beta_b2")
+MECH_STATES = ("ep1", "ep2", "ep3", "ep4", "zD1", "zD2") + tuple(f"{c}_dot" for c in COORDS)
+
+
+def delays(l_v, l_b, V):
+    """Wheelset time delays tau_j = d_j / V, d = (0, 2 l_b, 2 l_v, 2 (l_b + l_v)) (Eq. 3.4–3.9)."""
+    return np.array([0.0, 2 * l_b, 2 * l_v, 2 * (l_b + l_v)]) / V
+
+
+def _geometry(l_v, l_b):
+    """T_p (4x6) and T_s (2x6): deflections from coordinates, per design."""
+    P = l_v.shape[0]
+    Tp = np.zeros((P, 4, 6))
+    for j, (col, s) in enumerate(((2, 1), (2, -1), (4, 1), (4, -1))):
+        Tp[:, j, col] = 1.0
+        Tp[:, j, col + 1] = s * l_b
+    Ts = np.zeros((P, 2, 6))
+    for i, (col, s) in enumerate(((2, 1), (4, -1))):
+        Ts[:, i, 0] = -1.0
+        Ts[:, i, 1] = -s * l_v
+        Ts[:, i, col] = 1.0
+    return Tp, Ts
+
+
+def side_view(p: dict, k0, c0, b0) -> SSBatch:
+    """Mechanical side-view block (Eq. 3.39–3.53 in track-relative coordinates).
+
+    Parameters
+    ----------
+    p : vehicle values, each an array ``(P,)`` (see :data:`VEHICLE_KEYS`).
+    k0, c0, b0 : static stiffness, direct damping and direct inertance of the
+        whole passive secondary network at each bogie, arrays ``(P,)``.
+
+    Inputs ``vw1..vw4`` (track velocity at each wheelset), ``F1, F2`` (other
+    secondary forces, same sign as k z_D).  Outputs: body accelerations
+    ``acc_L, acc_M, acc_T`` (Eq. 3.93), deflections ``zD1, zD2`` and rates
+    ``zDdot1, zDdot2``, secondary accelerations ``zDddot1, 2``, primary
+    deflections ``ep1..4`` and rates ``epdot1..4``, body absolute velocities at
+    the suspensions ``vel_L, vel_T``, ``z_v_dot``, ``beta_v_dot`` and the
+    bogie velocities, and ``Fk1, Fk2`` (= k0 z_D + c0 z_D').
+    """
+    P = np.asarray(p["m_v"]).shape[0]
+    l_v, l_b = np.asarray(p["l_v"], float), np.asarray(p["l_b"], float)
+    Tp, Ts = _geometry(l_v, l_b)
+    M = np.zeros((P, 6, 6))
+    for i, key in enumerate(("m_v", "I_vy", "m_b", "I_by", "m_b", "I_by")):
+        M[:, i, i] = p[key]
+    TsT = np.swapaxes(Ts, 1, 2)
+    TpT = np.swapaxes(Tp, 1, 2)
+    M = M + b0[:, None, None] * (TsT @ Ts)
+    Minv = np.linalg.inv(M)
+    kp, cp = np.asarray(p["k_p"], float)[:, None, None], np.asarray(p["c_p"], float)[:, None, None]
+    Kp = -Minv @ TpT * kp                    # on e_p
+    Ks = -Minv @ TsT * k0[:, None, None]     # on z_D
+    Cq = -Minv @ (cp * (TpT @ Tp) + c0[:, None, None] * (TsT @ Ts))
+    n = 12
+    A = np.zeros((P, n, n))
+    A[:, 0:4, 6:12] = Tp
+    A[:, 4:6, 6:12] = Ts
+    A[:, 6:12, 0:4] = Kp
+    A[:, 6:12, 4:6] = Ks
+    A[:, 6:12, 6:12] = Cq
+    B = np.zeros((P, n, 6))
+    B[:, 0:4, 0:4] = -np.eye(4)
+    B[:, 6:12, 0:4] = Minv @ TpT * cp
+    B[:, 6:12, 4:6] = -Minv @ TsT
+    # outputs
+    qdd_A, qdd_B = A[:, 6:12, :], B[:, 6:12, :]
+    rows_C, rows_D, names = [], [], []
+
+    def add(name, c, d):
+        names.append(name)
+        rows_C.append(c)
+        rows_D.append(d)
+
+    zeroD = np.zeros((P, 6))
+    for name, s in (("acc_L", 1.0), ("acc_M", 0.0), ("acc_T", -1.0)):
+        add(name, qdd_A[:, 0] + s * l_v[:, None] * qdd_A[:, 1], qdd_B[:, 0] + s * l_v[:, None] * qdd_B[:, 1])
+    for i in range(2):
+        e = np.zeros((P, n)); e[:, 4 + i] = 1.0
+        add(f"zD{i + 1}", e, zeroD)
+    for i in range(2):
+        add(f"zDdot{i + 1}", A[:, 4 + i], zeroD)
+    for i in range(2):
+        add(f"zDddot{i + 1}", np.einsum("pk,pkn->pn", Ts[:, i], qdd_A), np.einsum("pk,pkm->pm", Ts[:, i], qdd_B))
+    for j in range(4):
+        e = np.zeros((P, n)); e[:, j] = 1.0
+        add(f"ep{j + 1}", e, zeroD)
+    for j in range(4):
+        add(f"epdot{j + 1}", A[:, j], B[:, j])
+    for name, s in (("vel_L", 1.0), ("vel_T", -1.0)):
+        c = np.zeros((P, n)); c[:, 6] = 1.0; c[:, 7] = s * l_v
+        add(name, c, zeroD)
+    for k, coord in enumerate(COORDS):
+        e = np.zeros((P, n)); e[:, 6 + k] = 1.0
+        add(f"{coord}_dot", e, zeroD)
+    for i in range(2):
+        add(f"Fk{i + 1}", k0[:, None] * (np.arange(n) == 4 + i) + c0[:, None] * A[:, 4 + i], zeroD)
+    C = np.stack(rows_C, axis=1)
+    D = np.stack(rows_D, axis=1)
+    return SSBatch(A, B, C, D, MECH_STATES, ("vw1", "vw2", "vw3", "vw4", "F1", "F2"), tuple(names))
