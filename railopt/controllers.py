@@ -25,6 +25,8 @@ class StrategySpec:
     build: Callable[..., SSBatch | None] | None = None
     linear: bool = True
     doc: str = ""
+    #: for nonlinear strategies: ``evaluate(values, config) -> index DataFrame`` (time-domain route)
+    evaluate: Callable[..., object] | None = None
 
     def param(self, name: str) -> ParamSpec:
         for p in self.params:

@@ -19,6 +19,7 @@ from typing import Mapping
 import numpy as np
 import pandas as pd
 
+from ..controllers import STRATEGIES
 from ..system import ClosedLoop, Config, build
 from ..vehicle import delays
 from . import gradient, stochastic
@@ -90,5 +91,12 @@ def indices_from_closed_loop(cl: ClosedLoop, method: str = "covariance") -> pd.D
 
 
 def evaluate(values: Mapping[str, np.ndarray], config: Config, method: str = "covariance") -> pd.DataFrame:
-    """Indices for a population of designs given by ``values`` (name -> array or scalar)."""
+    """Indices for a population of designs given by ``values`` (name -> array or scalar).
+
+    Linear strategies go through the closed-loop batch; a nonlinear strategy
+    (``StrategySpec.linear`` False) supplies its own time-domain evaluator.
+    """
+    spec = STRATEGIES[config.strategy]
+    if not spec.linear:
+        return spec.evaluate(values, config)
     return indices_from_closed_loop(build(values, config), method)
