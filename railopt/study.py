@@ -118,6 +118,11 @@ class Study:
         return out
 
     @property
+    def objective_columns(self) -> list[str]:
+        """Index-table columns the optimiser minimises, in objective order."""
+        return [OBJECTIVES[o] for o in self.objectives]
+
+    @property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         return np.array([f.lo for f in self.free]), np.array([f.hi for f in self.free])
 
