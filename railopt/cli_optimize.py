@@ -1,5 +1,205 @@
-"""Commands registered on the railopt CLI by this module (placeholder until implemented)."""
+"""``railopt run``, ``railopt compare`` and ``railopt sweep`` (thesis 6.1, SPEC §6–7).
+
+Thin: parse, call :mod:`railopt.optimize`, print.  Every study problem is one
+line ``error: file: key: message`` on stderr with exit code 2; ``compare``
+exits 0 within tolerance and 1 outside, with a one-line reason.
+"""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+__all__ = ["register", "sweep_order"]
+
+
+def _fail(message: str, code: int = 2):
+    typer.echo(f"error: {message}", err=True)
+    raise typer.Exit(code)
+
+
+def _open(path: Path, sets):
+    from .study import StudyError, load_study
+    try:
+        return load_study(path, sets or [])
+    except StudyError as exc:
+        _fail(str(exc))
+
+
+def _summary(res) -> list[str]:
+    info = res.info
+    lines = [f"{res.study.name}: {info['generations']} generations, {info['evaluations']} evaluations in "
+             f"{info['wall_time_s']:.1f} s ({info['evaluations_per_s']} evaluations/s); "
+             f"front of {info['front_size']} design(s) in {res.out}"]
+    if info["penalty"]["J1sup_passive_pct_g"] is not None:
+        lines.append(f"  penalty: J1sup <= {info['penalty']['J1sup_passive_pct_g']:.4f} %g "
+                     f"({info['penalty']['source']})")
+    for _, r in res.criteria.iterrows():
+        if str(r["criterion"]) == "-":
+            continue
+        if bool(r["met"]):
+            parts = [f"J1sup {r['J1sup_pct_g']:.3f} %g", f"J2 {r['J2_cm']:.2f} cm", f"J3 {r['J3_kN']:.2f} kN"]
+            pct = r.get("improvement_J1_vs_S0_pct")
+            if pct == pct:
+                parts.append(f"J1 {pct:+.1f} % vs S0")
+            for key, label in (("change_J3_vs_FS0_pct", "J3"), ("improvement_J1_vs_FS0_pct", "J1")):
+                v = r.get(key)
+                if v == v and v is not None:
+                    parts.append(f"{label} {v:+.1f} % vs F&S0")
+            lines.append(f"  criterion {r['criterion']}: {', '.join(parts)} ({r['method']})")
+        else:
+            lines.append(f"  criterion {r['criterion']}: {r['note']}")
+    return lines
+
+
+def run_one(study, resume: bool, progress: Optional[bool], results_root=None, json_out: bool = False,
+            quiet: bool = False):
+    from .optimize.runner import run_study
+    from .study import StudyError
+    log = (lambda m: typer.echo(m, err=True)) if not quiet else None
+    try:
+        res = run_study(study, resume=resume, progress=progress, results_root=results_root, log=log)
+    except StudyError as exc:
+        _fail(str(exc))
+    if json_out:
+        typer.echo(json.dumps({**res.info, "out": str(res.out)}, indent=2))
+    elif not quiet:
+        for line in _summary(res):
+            typer.echo(line)
+    return res
+
+
+def sweep_order(studies) -> list:
+    """Passive studies first, then F&S0 of each strategy, then the other vertical ones, then lateral."""
+    def rank(st):
+        if st.kind != "vertical":
+            return 3
+        if st.config.strategy == "passive":
+            return 0
+        return 1 if st.config.layout == "S0" else 2
+    return sorted(studies, key=lambda st: (rank(st), st.name))
+
+
+def _study_files(paths: list[Path]) -> list[Path]:
+    files: list[Path] = []
+    for p in paths:
+        if p.is_dir():
+            files += sorted(f for f in p.glob("*.yaml"))
+        else:
+            files.append(p)
+    return files
 
 
 def register(app) -> None:
-    """Add this module's commands to the typer app."""
+    """Add ``run``, ``compare`` and ``sweep`` to the typer app."""
+
+    @app.command("run")
+    def run_cmd(
+        study: Annotated[Path, typer.Argument(help="study YAML file", dir_okay=False)],
+        set_: Annotated[Optional[list[str]], typer.Option("--set", help="override a value: path=value")] = None,
+        pop: Annotated[Optional[int], typer.Option(help="population size (default: optimizer.pop)")] = None,
+        gens: Annotated[Optional[int], typer.Option(help="generations (default: optimizer.gens)")] = None,
+        seed: Annotated[Optional[int], typer.Option(help="random seed (default: the study's seed)")] = None,
+        out: Annotated[Optional[Path], typer.Option(help="output folder (default: the study's output)")] = None,
+        resume: Annotated[bool, typer.Option("--resume", help="continue from the checkpoint in the output folder")]
+        = False,
+        dask: Annotated[Optional[str], typer.Option(help="Dask scheduler address (tcp://host:8786, or local[:N])")]
+        = None,
+        results_root: Annotated[Optional[Path], typer.Option(
+            "--results-root", help="folder with the reference results (passive_sN, <strategy>_s0)")] = None,
+        progress: Annotated[Optional[bool], typer.Option("--progress/--no-progress",
+                                                         help="progress line (default: on a terminal)")] = None,
+        json_out: Annotated[bool, typer.Option("--json", help="print run.json instead of a summary")] = False,
+    ):
+        """Optimise a study (GA for passive, NSGA-II for active): front.csv, criteria.csv, run.json."""
+        from .study import StudyError, with_overrides
+        st = _open(study, set_)
+        try:
+            st = with_overrides(st, pop=pop, gens=gens, seed=seed, output=str(out) if out else None, dask=dask)
+        except StudyError as exc:
+            _fail(str(exc))
+        run_one(st, resume, progress, results_root, json_out)
+
+    @app.command("compare")
+    def compare_cmd(
+        front: Annotated[Path, typer.Argument(help="front.csv (or its results folder) to check")],
+        baseline: Annotated[Path, typer.Argument(help="baseline front.csv (or its results folder)")],
+        tol: Annotated[Optional[float], typer.Option(help="both tolerances at once (hv ratio >= 1 - tol, IGD <= tol)")]
+        = None,
+        hv_tol: Annotated[Optional[float], typer.Option("--hv-tol", help="allowed hypervolume loss (default 0.05)")]
+        = None,
+        igd_tol: Annotated[Optional[float], typer.Option("--igd-tol", help="allowed IGD (default 0.05)")] = None,
+        objectives: Annotated[Optional[str], typer.Option(
+            help="comma-separated objectives (default: the baseline's study.resolved.yaml)")] = None,
+        json_out: Annotated[bool, typer.Option("--json", help="print the measures as JSON")] = False,
+    ):
+        """Hypervolume ratio and IGD of FRONT against BASELINE; exit 0 within tolerance, 1 outside."""
+        from .optimize.compare import HV_TOL, IGD_TOL, compare_files
+        h = hv_tol if hv_tol is not None else (tol if tol is not None else HV_TOL)
+        g = igd_tol if igd_tol is not None else (tol if tol is not None else IGD_TOL)
+        if not (0 <= h < 1) or g < 0:
+            _fail("--tol/--hv-tol must be in [0, 1) and --igd-tol >= 0")
+        try:
+            c = compare_files(front, baseline, h, g, objectives.split(",") if objectives else None)
+        except (FileNotFoundError, ValueError) as exc:
+            _fail(str(exc))
+        if json_out:
+            typer.echo(json.dumps({k: (None if isinstance(v, float) and v != v else v)
+                                   for k, v in c.as_dict().items()}))
+        else:
+            typer.echo(f"{front} vs {baseline}: {c.reason}")
+        raise typer.Exit(0 if c.ok else 1)
+
+    @app.command("sweep")
+    def sweep_cmd(
+        paths: Annotated[Optional[list[Path]], typer.Argument(help="study files or folders (default: configs)")]
+        = None,
+        quick: Annotated[bool, typer.Option("--quick", help="reduced population and generations")] = False,
+        out: Annotated[Optional[Path], typer.Option(
+            help="results root: each study writes to OUT/<name> and finds its references there")] = None,
+        pop: Annotated[Optional[int], typer.Option(help="population size for every study")] = None,
+        gens: Annotated[Optional[int], typer.Option(help="generations for every study")] = None,
+        resume: Annotated[bool, typer.Option("--resume", help="resume each study from its checkpoint")] = False,
+        dry_run: Annotated[bool, typer.Option("--dry-run", help="list the order and stop")] = False,
+    ):
+        """Run every study: passive first, then F&S0 of each strategy, then the rest, then lateral."""
+        from .study import StudyError, load_study, with_overrides
+        files = _study_files(paths or [Path("configs")])
+        studies, skipped = [], []
+        for f in files:
+            try:
+                st = load_study(f)
+            except StudyError as exc:
+                _fail(str(exc))
+            if not st.free:
+                skipped.append(f"{f} (no free parameters)")
+                continue
+            studies.append(st)
+        if quick:
+            pop = pop or 12
+            gens = gens or 3
+            out = out or Path("results/quick")
+        order = sweep_order(studies)
+        for s in skipped:
+            typer.echo(f"skip {s}")
+        failures = []
+        for st in order:
+            typer.echo(f"== {st.path} ({st.name})")
+            if dry_run:
+                continue
+            st = with_overrides(st, pop=pop, gens=gens, output=str(out / st.name) if out else None)
+            try:
+                run_one(st, resume, None, out)
+            except typer.Exit as exc:
+                if exc.exit_code:
+                    failures.append(st.path)
+            except Exception as exc:  # keep sweeping; report at the end
+                typer.echo(f"error: {st.path}: {type(exc).__name__}: {exc}", err=True)
+                failures.append(st.path)
+        if failures:
+            typer.echo(f"error: {len(failures)} of {len(order)} studies failed: {', '.join(failures)}", err=True)
+            raise typer.Exit(1)
+        typer.echo(f"sweep: {len(order)} studies done" + (f" under {out}" if out else ""))

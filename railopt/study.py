@@ -37,9 +37,11 @@ from .track import Track
 from .vehicle import AIRSPRINGS, VEHICLE_KEYS
 
 __all__ = ["Study", "StudyError", "FreeParam", "Optimizer", "load_study", "parse_study", "apply_sets",
-           "OBJECTIVES", "VEHICLE_DIR"]
+           "OBJECTIVES", "VEHICLE_DIR", "CONFIG_DIR", "with_overrides", "parse_constraints", "parse_reference",
+           "CONSTRAINT_COLUMNS", "REFERENCE_KEYS"]
 
-VEHICLE_DIR = Path(__file__).resolve().parent.parent / "configs" / "vehicle"
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+VEHICLE_DIR = CONFIG_DIR / "vehicle"
 
 #: objective name -> index column (all minimised)
 OBJECTIVES = {"J1sup": "J1sup_pct_g", "J1L": "J1L_pct_g", "J1M": "J1M_pct_g", "J1T": "J1T_pct_g",
@@ -378,8 +380,8 @@ def parse_study(data: Mapping, file: str | Path = "<study>") -> Study:
     output = data.get("output", f"results/{name}")
     if not isinstance(output, str):
         raise StudyError(file, "output", "expected a folder path")
-    constraints = _mapping(file, "constraints", data.get("constraints"))
-    reference = _mapping(file, "reference", data.get("reference"))
+    constraints = parse_constraints(file, data.get("constraints"))
+    reference = parse_reference(file, data.get("reference"))
     network = lraw.get("network") if ltype == "custom" else None
     config = Config(layout=ltype, network=network, airspring=airspring, strategy=stype, actuator=atype, track=track)
     resolved = {
@@ -398,6 +400,76 @@ def parse_study(data: Mapping, file: str | Path = "<study>") -> Study:
     }
     return Study(name, str(file), config, values, units, tuple(free), tuple(objectives), optimizer, seed, output,
                  resolved, "vertical", str(data.get("description", "")), constraints, reference)
+
+
+#: columns a constraint may bound (index table of :mod:`railopt.analysis.indices`, without ``stable``)
+CONSTRAINT_COLUMNS = ("J1L_pct_g", "J1M_pct_g", "J1T_pct_g", "J1sup_pct_g", "J2_cm", "J3_kN", "J3c_kN", "J3ac_kN",
+                      "J4_W", "Ps_W", "Pp_W", "sigmaD1_mm", "sigmaD2_mm", "peakD1_mm", "peakD2_mm")
+
+#: ``reference:`` keys (Section 6.1 penalty and the criteria percentages, SPEC §6)
+REFERENCE_KEYS = {
+    "passive": "passive study file, results folder or front.csv whose best J1sup is the penalty threshold",
+    "passive_J1sup": "penalty threshold in %g (overrides 'passive')",
+    "s0": "passive S0 study file evaluated at its default design (criterion I target, percentages vs S0)",
+    "s0_J1sup": "J1sup of S0 in %g (overrides 's0')",
+    "fs0": "F&S0 results folder, criteria.csv or study file (percentages vs F&S0)",
+}
+
+
+def parse_constraints(file, raw) -> dict[str, dict[str, float]]:
+    """``constraints: {J2: {max: 3.5}, J1sup_pct_g: {min: 0, max: 3}}`` -> ``{column: {min|max: value}}``.
+
+    Keys are index columns or objective names (J1sup, J2, ...); each bound is a
+    mapping with ``min`` and/or ``max`` in the column's edge unit.
+    """
+    raw = _mapping(file, "constraints", raw)
+    out: dict[str, dict[str, float]] = {}
+    allowed = ", ".join(list(OBJECTIVES) + list(CONSTRAINT_COLUMNS))
+    for key, spec in raw.items():
+        col = OBJECTIVES.get(str(key), str(key))
+        if col not in CONSTRAINT_COLUMNS:
+            raise StudyError(file, f"constraints.{key}", f"not an index column; allowed: {allowed}")
+        spec = _mapping(file, f"constraints.{key}", spec)
+        if not spec:
+            raise StudyError(file, f"constraints.{key}", "needs min and/or max, e.g. {max: 3.5}")
+        _unknown(file, f"constraints.{key}", spec, ("min", "max"))
+        bounds = {b: _num(file, f"constraints.{key}.{b}", v) for b, v in spec.items()}
+        if "min" in bounds and "max" in bounds and not bounds["min"] < bounds["max"]:
+            raise StudyError(file, f"constraints.{key}", f"min ({bounds['min']:g}) must be below max ({bounds['max']:g})")
+        out[col] = bounds
+    return out
+
+
+def parse_reference(file, raw) -> dict[str, Any]:
+    """``reference:`` section: where the penalty threshold and the criteria references come from."""
+    raw = _mapping(file, "reference", raw)
+    _unknown(file, "reference", raw, tuple(REFERENCE_KEYS))
+    out: dict[str, Any] = {}
+    for key, value in raw.items():
+        if key.endswith("_J1sup"):
+            out[key] = _num(file, f"reference.{key}", value, positive=True)
+        elif not isinstance(value, str) or not value:
+            raise StudyError(file, f"reference.{key}", f"expected a path: {REFERENCE_KEYS[key]}")
+        else:
+            out[key] = value
+    return out
+
+
+def with_overrides(study: Study, pop: int | None = None, gens: int | None = None, seed: int | None = None,
+                   output: str | None = None, dask: str | None = None) -> Study:
+    """The study with command-line overrides of its optimiser settings, seed and output folder."""
+    import dataclasses
+    for name, v, least in (("--pop", pop, 4), ("--gens", gens, 1), ("--seed", seed, 0)):
+        if v is not None and v < least:
+            raise StudyError(study.path, name, f"expected a whole number >= {least}, got {v}")
+    opt = dataclasses.replace(study.optimizer, **{k: v for k, v in (("pop", pop), ("gens", gens), ("dask", dask))
+                                                  if v is not None})
+    resolved = copy.deepcopy(dict(study.resolved))
+    resolved.setdefault("optimizer", {}).update({"pop": opt.pop, "gens": opt.gens, "dask": opt.dask})
+    seed = study.seed if seed is None else seed
+    output = study.output if output is None else str(output)
+    resolved["seed"], resolved["output"] = seed, output
+    return dataclasses.replace(study, optimizer=opt, seed=seed, output=output, resolved=resolved)
 
 
 def apply_sets(data: dict, sets: list[str], file: str | Path = "<study>") -> dict:

@@ -1,0 +1,236 @@
+"""Criterion picks on a front (SPEC §6, thesis Section 6.3 onwards).
+
+* Criterion I:   J1sup = 0.70 x J1sup(S0) +/- 0.01 %g  -> the point with the smallest J3;
+* Criterion II:  J2 = 3.5 +/- 0.1 cm                  -> the point with the smallest J1sup;
+* Criterion III: J3 = 10 +/- 0.2 kN                   -> the point with the smallest J1sup.
+
+A front point inside the tolerance band is preferred.  When none is, the two
+neighbours that bracket the target on the front's trade-off curve (the
+non-dominated set of the (target, minimised) pair) are interpolated, the
+parameters in the optimiser's coordinates (log10 for log-scaled ones), and —
+when an evaluator is given — the interpolated design is evaluated and kept only
+if it really meets the band; it is labelled ``interpolated`` in the ``method``
+column.  Otherwise the row says ``not met`` and why, with empty value cells:
+a wrong point is never reported.
+
+Percentages: ``improvement_J1_vs_S0_pct = 100 (J1_S0 - J1) / J1_S0``,
+``improvement_J1_vs_FS0_pct`` likewise against the F&S0 pick of the same
+criterion, ``change_J3_vs_FS0_pct = 100 (J3 - J3_FS0) / J3_FS0`` (negative: less
+active force), ``change_J2_vs_FS0_pct`` likewise.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["Criterion", "criteria_for", "pick", "pick_all", "fs0_pick", "percentages", "passive_optimum_row",
+           "tradeoff_curve", "CRITERIA_COLUMNS", "S0_RATIO"]
+
+#: criterion I: J1sup = S0_RATIO x J1sup(S0) (a 30 % improvement)
+S0_RATIO = 0.70
+
+CRITERIA_COLUMNS = ["criterion", "target_column", "target", "tolerance", "minimised", "met", "method", "front_rows"]
+PCT_COLUMNS = ["improvement_J1_vs_S0_pct", "improvement_J1_vs_FS0_pct", "change_J3_vs_FS0_pct",
+               "change_J2_vs_FS0_pct"]
+
+
+@dataclass(frozen=True)
+class Criterion:
+    name: str
+    column: str          # the index held at the target
+    target: float
+    tol: float
+    minimise: str        # the index minimised among the points within the band
+
+    def within(self, values: np.ndarray) -> np.ndarray:
+        return np.abs(np.asarray(values, dtype=float) - self.target) <= self.tol + 1e-12
+
+
+def criteria_for(s0_J1sup: float | None) -> list[Criterion]:
+    """The three criteria of SPEC §6 (criterion I needs S0's J1sup)."""
+    out = []
+    if s0_J1sup is not None:
+        out.append(Criterion("I", "J1sup_pct_g", S0_RATIO * s0_J1sup, 0.01, "J3_kN"))
+    out += [Criterion("II", "J2_cm", 3.5, 0.1, "J1sup_pct_g"), Criterion("III", "J3_kN", 10.0, 0.2, "J1sup_pct_g")]
+    return out
+
+
+def tradeoff_curve(c: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """Indices of the points non-dominated in (c, m), both minimised, sorted by ``c``."""
+    order = np.lexsort((m, c))
+    keep, best = [], np.inf
+    for i in order:
+        if m[i] < best:
+            keep.append(i)
+            best = m[i]
+    return np.array(keep, dtype=int)
+
+
+def _row(crit: Criterion, met: bool, method: str, rows: str, values: dict, note: str) -> dict:
+    return {"criterion": crit.name, "target_column": crit.column, "target": crit.target, "tolerance": crit.tol,
+            "minimised": crit.minimise, "met": met, "method": method, "front_rows": rows, **values, "note": note}
+
+
+def pick(front: pd.DataFrame, crit: Criterion, param_columns: Sequence[str], index_columns: Sequence[str],
+         to_z: Callable[[np.ndarray], np.ndarray] | None = None,
+         from_z: Callable[[np.ndarray], np.ndarray] | None = None,
+         evaluate: Callable[[np.ndarray], pd.DataFrame] | None = None) -> dict:
+    """The chosen design of one criterion as a flat row (see the module docstring)."""
+    empty = {c: np.nan for c in list(param_columns) + list(index_columns)}
+    if front.empty or crit.column not in front or crit.minimise not in front:
+        return _row(crit, False, "not met", "", empty, f"no front with {crit.column} and {crit.minimise}")
+    c = front[crit.column].to_numpy(dtype=float)
+    m = front[crit.minimise].to_numpy(dtype=float)
+    inside = np.flatnonzero(crit.within(c))
+    if inside.size:
+        i = inside[np.argmin(m[inside])]
+        vals = {k: front[k].iloc[i] for k in empty if k in front}
+        return _row(crit, True, "front point", str(i), vals,
+                    f"{inside.size} front point(s) within {crit.column} = {crit.target:.4g} +/- {crit.tol:g}")
+    span = f"{crit.column} on the front spans {np.nanmin(c):.4g} to {np.nanmax(c):.4g}"
+    curve = tradeoff_curve(c, m)
+    cc = c[curve]
+    k = np.searchsorted(cc, crit.target)
+    if k == 0 or k == len(cc):
+        return _row(crit, False, "not met", "", empty,
+                    f"not met: target {crit.target:.4g} +/- {crit.tol:g} outside the front ({span})")
+    a, b = curve[k - 1], curve[k]
+    w = (crit.target - c[a]) / (c[b] - c[a])
+    rows = f"{a};{b}"
+    P = front[list(param_columns)].to_numpy(dtype=float)
+    if to_z is not None and from_z is not None:
+        Z = to_z(P[[a, b]])
+        x = from_z(((1 - w) * Z[0] + w * Z[1])[None, :])[0]
+    else:
+        x = (1 - w) * P[a] + w * P[b]
+    vals = dict(zip(param_columns, x))
+    if evaluate is None:
+        for col in index_columns:
+            if col in front:
+                vals[col] = (1 - w) * front[col].iloc[a] + w * front[col].iloc[b]
+        return _row(crit, True, "interpolated", rows, {**empty, **vals},
+                    f"interpolated (not evaluated) between front rows {a} and {b}, weight {w:.3f}; {span}")
+    t, x, w, n_eval = _search_segment(crit, P[a], P[b], c[a], c[b], w, to_z, from_z, evaluate)
+    if t is None:
+        return _row(crit, False, "not met", rows, empty,
+                    f"not met: no front point within the band ({span}); no design on the segment between rows "
+                    f"{a} and {b} meets it ({n_eval} evaluated)")
+    vals = dict(zip(param_columns, x))
+    vals.update({col: t[col] for col in index_columns if col in t})
+    return _row(crit, True, "interpolated", rows, vals,
+                f"interpolated between front rows {a} and {b} (weight {w:.3f}, {n_eval} evaluation(s)) and "
+                f"evaluated; no front point within the band ({span})")
+
+
+def _search_segment(crit: Criterion, xa, xb, ca: float, cb: float, w: float, to_z, from_z, evaluate,
+                    max_eval: int = 12):
+    """Evaluate designs on the segment between two front points until one meets the band.
+
+    Starts at the linear-interpolation weight ``w`` and continues by regula falsi
+    on the evaluated target index (the segment is in optimiser coordinates).
+    Returns (index row, parameters, weight, evaluations); the row is None when none meets it.
+    """
+    if to_z is not None and from_z is not None:
+        Za, Zb = to_z(np.vstack([xa, xb]))
+        point = lambda w: from_z(((1 - w) * Za + w * Zb)[None, :])[0]
+    else:
+        point = lambda w: (1 - w) * np.asarray(xa, float) + w * np.asarray(xb, float)
+    lo, hi = (0.0, ca), (1.0, cb)
+    for n in range(1, max_eval + 1):
+        x = point(w)
+        t = evaluate(x[None, :]).iloc[0]
+        if not bool(t.get("stable", True)) or not np.isfinite(t[crit.column]):
+            return None, x, w, n
+        v = float(t[crit.column])
+        if crit.within([v])[0]:
+            return t, x, w, n
+        if (v - crit.target) * (lo[1] - crit.target) > 0:
+            lo = (w, v)
+        else:
+            hi = (w, v)
+        if hi[1] == lo[1]:
+            return None, x, w, n
+        w_new = lo[0] + (crit.target - lo[1]) * (hi[0] - lo[0]) / (hi[1] - lo[1])
+        w = w_new if lo[0] < w_new < hi[0] and n % 3 else 0.5 * (lo[0] + hi[0])
+    return None, x, w, max_eval
+
+
+def percentages(row: dict, s0_J1sup: float | None, fs0: pd.Series | None) -> dict:
+    """The comparison columns of one criterion row (NaN where a reference or the pick is missing)."""
+    def pct(new: float, ref: float | None) -> float:
+        if ref is None or not np.isfinite(ref) or ref == 0 or not np.isfinite(new):
+            return np.nan
+        return 100.0 * (new - ref) / ref
+    J1, J2, J3 = (float(row.get(k, np.nan)) for k in ("J1sup_pct_g", "J2_cm", "J3_kN"))
+    out = {"improvement_J1_vs_S0_pct": -pct(J1, s0_J1sup)}
+    if fs0 is None:
+        out.update({"improvement_J1_vs_FS0_pct": np.nan, "change_J3_vs_FS0_pct": np.nan,
+                    "change_J2_vs_FS0_pct": np.nan})
+    else:
+        out.update({"improvement_J1_vs_FS0_pct": -pct(J1, float(fs0["J1sup_pct_g"])),
+                    "change_J3_vs_FS0_pct": pct(J3, float(fs0["J3_kN"])),
+                    "change_J2_vs_FS0_pct": pct(J2, float(fs0["J2_cm"]))})
+    return out
+
+
+def fs0_pick(table: pd.DataFrame | None, criterion: str) -> pd.Series | None:
+    """The met pick of ``criterion`` in an F&S0 criteria table (None when absent)."""
+    if table is None or "criterion" not in table or "met" not in table:
+        return None
+    met = table["met"].astype(str).str.lower() == "true"
+    rows = table[(table["criterion"].astype(str) == criterion) & met]
+    if rows.empty or not np.isfinite(float(rows.iloc[0].get("J1sup_pct_g", np.nan))):
+        return None
+    return rows.iloc[0]
+
+
+def pick_all(front: pd.DataFrame, s0_J1sup: float | None, param_columns: Sequence[str],
+             index_columns: Sequence[str], fs0_table: pd.DataFrame | None = None, fs0_note: str = "",
+             s0_note: str = "", **kw) -> pd.DataFrame:
+    """Criteria I–III on ``front`` with their percentages; one row each.
+
+    ``fs0_table``: the F&S0 study's criteria table (None: ``fs0_note`` says why
+    it is missing, and the note column repeats it).
+    """
+    rows = []
+    if s0_J1sup is None:
+        rows.append(_row(Criterion("I", "J1sup_pct_g", np.nan, 0.01, "J3_kN"), False, "not met", "",
+                         {c: np.nan for c in list(param_columns) + list(index_columns)},
+                         f"not met: no S0 reference ({s0_note})"))
+    for crit in criteria_for(s0_J1sup):
+        r = pick(front, crit, param_columns, index_columns, **kw)
+        ref = fs0_pick(fs0_table, crit.name) if r["met"] else None
+        r.update(percentages(r, s0_J1sup, ref))
+        if r["met"] and ref is None:
+            r["note"] += f"; {fs0_note}" if fs0_table is None else f"; F&S0 has no pick for criterion {crit.name}"
+        rows.append(r)
+    return _order_columns(pd.DataFrame(rows), param_columns, index_columns)
+
+
+def passive_optimum_row(front: pd.DataFrame, s0_J1sup: float | None, param_columns: Sequence[str],
+                        index_columns: Sequence[str], s0_note: str = "") -> pd.DataFrame:
+    """Passive (single-objective) studies: one 'optimum' row, the best J1sup, with its improvement vs S0."""
+    empty = {c: np.nan for c in list(param_columns) + list(index_columns)}
+    base = {"criterion": "optimum", "target_column": "J1sup_pct_g", "target": np.nan, "tolerance": np.nan,
+            "minimised": "J1sup_pct_g"}
+    if front.empty:
+        row = {**base, "met": False, "method": "not met", "front_rows": "", **empty,
+               "note": "no feasible design"}
+    else:
+        i = int(np.argmin(front["J1sup_pct_g"].to_numpy(dtype=float)))
+        row = {**base, "met": True, "method": "front point", "front_rows": str(i),
+               **{k: front[k].iloc[i] for k in empty if k in front},
+               "note": "passive optimum (Eq. 6.2)" + ("" if s0_J1sup else f"; no S0 reference ({s0_note})")}
+    row.update(percentages(row, s0_J1sup, None))
+    return _order_columns(pd.DataFrame([row]), param_columns, index_columns)
+
+
+def _order_columns(df: pd.DataFrame, param_columns, index_columns) -> pd.DataFrame:
+    cols = CRITERIA_COLUMNS + list(param_columns) + [c for c in index_columns if c in df] + PCT_COLUMNS + ["note"]
+    for c in cols:
+        if c not in df:
+            df[c] = np.nan
+    return df[cols]

@@ -1,0 +1,179 @@
+"""The pymoo problem of a study (thesis Section 6.1, Eq. 6.1–6.2).
+
+Decision variables are the study's free parameters, in log10 space where the
+parameter is log-scaled (``FreeParam.log``) and in physical units otherwise.
+One call evaluates the whole population through
+:func:`railopt.evaluator.evaluate_study` (the batched path); with a Dask client
+the population is split into one chunk per worker and the chunks go through
+pymoo's :class:`~pymoo.parallelization.dask.DaskParallelization` runner.
+
+Objectives (all minimised) are ``study.objective_columns``: J1sup alone for a
+passive study (Eq. 6.2), (J1sup, J3, J2) for an active one (Eq. 6.1).
+
+Inequality constraints ``G <= 0`` (pymoo's constraint domination ranks every
+feasible design above every infeasible one, and infeasible ones by their
+total violation):
+
+* ``G[:, 0]`` stability: 0 for a stable closed loop with finite indices,
+  ``n_constraints`` for an unstable one (so an unstable design is always worse
+  than any stable one that merely violates a bound);
+* one column per bound of ``study.constraints`` (``{column: {min|max: v}}``),
+  the normalised excess ``g = (v - bound) / max(|bound|, 1)`` squashed to
+  ``g / (1 + g)`` when positive;
+* the Section 6.1 penalty: designs worse in J1sup than the passive optimum of
+  the same layout violate ``(J1sup - J1sup_passive) / J1sup_passive <= 0``.
+
+Unstable rows hold no indices; their objectives are set to the finite
+placeholder :data:`INFEASIBLE_F`, which constraint domination never compares
+(they never reach a front or a CSV).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import partial
+from typing import Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+from pymoo.core.problem import Problem
+
+from ..evaluator import evaluate_study
+from ..study import Study
+
+__all__ = ["StudyProblem", "Bound", "encode", "decode", "objective_matrix", "constraint_matrix", "bounds_of",
+           "INFEASIBLE_F", "evaluate_chunk"]
+
+#: objective value given to infeasible designs (never compared: constraint domination ranks them by CV)
+INFEASIBLE_F = 1e9
+
+
+@dataclass(frozen=True)
+class Bound:
+    """One inequality on an index column: ``column >= value`` (kind 'min') or ``<= value`` (kind 'max')."""
+
+    column: str
+    kind: str
+    value: float
+    label: str = ""
+
+
+def encode(study: Study, X: np.ndarray) -> np.ndarray:
+    """Physical parameters (P x k) -> decision variables (log10 where the parameter is log-scaled)."""
+    X = np.atleast_2d(np.asarray(X, dtype=float))
+    log = np.array([f.log for f in study.free], dtype=bool)
+    Z = X.copy()
+    Z[:, log] = np.log10(X[:, log])
+    return Z
+
+
+def decode(study: Study, Z: np.ndarray) -> np.ndarray:
+    """Decision variables -> physical parameters, clipped to the study bounds."""
+    Z = np.atleast_2d(np.asarray(Z, dtype=float))
+    log = np.array([f.log for f in study.free], dtype=bool)
+    X = Z.copy()
+    X[:, log] = 10.0 ** Z[:, log]
+    lo, hi = study.bounds
+    return np.clip(X, lo, hi)
+
+
+def bounds_of(study: Study, penalty_J1sup: float | None = None) -> list[Bound]:
+    """The study's constraint bounds plus the Section 6.1 penalty bound, in column order."""
+    out = [Bound(col, kind, float(v), f"{col} {'>=' if kind == 'min' else '<='} {v:g}")
+           for col, spec in study.constraints.items() for kind, v in spec.items()]
+    if penalty_J1sup is not None:
+        out.append(Bound("J1sup_pct_g", "max", float(penalty_J1sup), "penalty: J1sup <= passive optimum"))
+    return out
+
+
+def feasible_rows(table: pd.DataFrame, columns: Sequence[str]) -> np.ndarray:
+    """Stable rows whose ``columns`` are all finite."""
+    ok = table["stable"].to_numpy(dtype=bool).copy()
+    for c in columns:
+        ok &= np.isfinite(table[c].to_numpy(dtype=float))
+    return ok
+
+
+def objective_matrix(table: pd.DataFrame, columns: Sequence[str], ok: np.ndarray) -> np.ndarray:
+    """``F`` (P x n_obj); infeasible rows get :data:`INFEASIBLE_F`."""
+    F = np.column_stack([table[c].to_numpy(dtype=float) for c in columns])
+    F[~ok] = INFEASIBLE_F
+    return F
+
+
+def bound_violation(values: np.ndarray, bound: Bound, penalty: bool = False) -> np.ndarray:
+    """Normalised violation of one bound, ``<= 0`` where satisfied, in ``(0, 1)`` where violated."""
+    if penalty:
+        g = (values - bound.value) / bound.value
+    else:
+        scale = max(abs(bound.value), 1.0)
+        g = (bound.value - values) / scale if bound.kind == "min" else (values - bound.value) / scale
+    return np.where(g > 0, g / (1.0 + np.abs(g)), g)
+
+
+def constraint_matrix(table: pd.DataFrame, bounds: Sequence[Bound], ok: np.ndarray,
+                      penalty_last: bool = False) -> np.ndarray:
+    """``G`` (P x (1 + len(bounds))): stability first, then each bound (see the module docstring)."""
+    P = len(table)
+    G = np.zeros((P, 1 + len(bounds)))
+    G[~ok, 0] = float(len(bounds) + 1)
+    for j, b in enumerate(bounds):
+        is_pen = penalty_last and j == len(bounds) - 1
+        v = table[b.column].to_numpy(dtype=float)
+        with np.errstate(invalid="ignore"):
+            G[:, 1 + j] = np.where(ok, bound_violation(v, b, is_pen), 0.0)
+    return G
+
+
+def evaluate_chunk(study: Study, X: np.ndarray) -> pd.DataFrame:
+    """One chunk of a population (what a Dask worker runs)."""
+    return evaluate_study(study, X)
+
+
+class StudyProblem(Problem):
+    """pymoo problem of a study: vectorised evaluation, constraints for infeasible designs.
+
+    ``penalty_J1sup`` (%g): the passive optimum of the same layout (Section 6.1),
+    or None for no penalty.  ``client``: a ``dask.distributed.Client`` or None.
+    """
+
+    def __init__(self, study: Study, penalty_J1sup: float | None = None, client=None):
+        self.study = study
+        self.penalty_J1sup = penalty_J1sup
+        self.columns = list(study.objective_columns)
+        self.limits = bounds_of(study, penalty_J1sup)
+        self.client = client
+        self.n_evaluated = 0
+        lo, hi = study.bounds
+        xl, xu = encode(study, lo[None, :])[0], encode(study, hi[None, :])[0]
+        super().__init__(n_var=len(study.free), n_obj=len(self.columns), n_ieq_constr=1 + len(self.limits),
+                         xl=xl, xu=xu)
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["client"] = None
+        return state
+
+    @property
+    def needed_columns(self) -> list[str]:
+        return list(dict.fromkeys(self.columns + [b.column for b in self.limits]))
+
+    def table(self, Z: np.ndarray) -> pd.DataFrame:
+        """Index table of the decision vectors ``Z`` (one vectorised call, or one per Dask worker)."""
+        X = decode(self.study, Z)
+        self.n_evaluated += len(X)
+        if self.client is None or len(X) < 2:
+            return evaluate_study(self.study, X)
+        from pymoo.parallelization.dask import DaskParallelization
+        n = max(1, min(len(X), len(self.client.scheduler_info().get("workers", {})) or 1))
+        chunks = [c for c in np.array_split(X, n) if len(c)]
+        parts = DaskParallelization(self.client)(partial(evaluate_chunk, self.study), chunks)
+        return pd.concat(parts, ignore_index=True)
+
+    def _evaluate(self, Z, out, *args, **kwargs):
+        out.update(self.outputs(self.table(Z)))
+
+    def outputs(self, table: pd.DataFrame) -> Mapping[str, np.ndarray]:
+        """``{"F": ..., "G": ...}`` of an index table."""
+        ok = feasible_rows(table, self.needed_columns)
+        return {"F": objective_matrix(table, self.columns, ok),
+                "G": constraint_matrix(table, self.limits, ok, penalty_last=self.penalty_J1sup is not None)}

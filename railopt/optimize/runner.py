@@ -1,0 +1,368 @@
+"""``railopt run``: a seeded GA / NSGA-II run of a study, checkpointed every generation (thesis 6.1).
+
+Flow: references (penalty threshold, S0, F&S0; :mod:`.references`) ->
+:class:`~railopt.optimize.problem.StudyProblem` -> pymoo GA (one objective,
+Eq. 6.2) or NSGA-II (several, Eq. 6.1) driven generation by generation ->
+front, criterion picks, result files (all written atomically,
+:mod:`railopt.results`).
+
+Checkpoint and resume: after every generation a callback records compact
+arrays — the surviving population's X, F, G, CV and its per-individual
+survival data (rank, crowding) — with the algorithm's random generator state,
+generation and evaluation counters in ``<out>/checkpoint.npz`` (never pymoo's
+``save_history``, which deep-copies the algorithm each generation).
+``resume=True`` rebuilds the algorithm from it, so an interrupted run continues
+to exactly the result of an uninterrupted one with the same seed.  A study
+whose settings differ from the checkpoint's (other than the number of
+generations) is refused.
+
+Outputs in the study's output folder: ``front.csv`` (non-dominated feasible
+designs: free parameters with units, then every index), ``criteria.csv``,
+``history.csv`` (one compact row per generation), ``run.json`` and
+``study.resolved.yaml``.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+import signal
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import pandas as pd
+from pymoo.core.callback import Callback
+from pymoo.core.population import Population
+from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+
+from .. import results as rs
+from ..evaluator import evaluate_study
+from ..study import Study, StudyError
+from . import criteria as crit
+from .problem import StudyProblem, decode, encode
+from .references import Reference, fs0_reference, passive_reference, s0_reference
+
+__all__ = ["run_study", "RunResult", "make_algorithm", "front_table", "fingerprint", "Interrupted",
+           "KILL_AFTER_ENV"]
+
+#: test hook: SIGKILL the process right after the checkpoint of this generation (simulates a killed run)
+KILL_AFTER_ENV = "RAILOPT_KILL_AFTER_GEN"
+
+
+class Interrupted(Exception):
+    """Raised (internally) when a run stops early on request; the checkpoint is on disk."""
+
+
+@dataclass
+class RunResult:
+    study: Study
+    out: Path
+    front: pd.DataFrame
+    criteria: pd.DataFrame
+    info: dict[str, Any] = field(default_factory=dict)
+    completed: bool = True
+
+
+def make_algorithm(study: Study):
+    """pymoo GA (single objective) or NSGA-II, duplicates eliminated."""
+    if study.optimizer.algorithm == "ga":
+        if len(study.objectives) != 1:
+            raise StudyError(study.path, "optimizer.algorithm",
+                             f"ga takes one objective, got {len(study.objectives)}; allowed: nsga2")
+        from pymoo.algorithms.soo.nonconvex.ga import GA
+        return GA(pop_size=study.optimizer.pop, eliminate_duplicates=True)
+    from pymoo.algorithms.moo.nsga2 import NSGA2
+    return NSGA2(pop_size=study.optimizer.pop, eliminate_duplicates=True)
+
+
+def fingerprint(study: Study, penalty: float | None) -> str:
+    """Hash of everything that fixes a run's trajectory (all but the number of generations and the output)."""
+    res = json.loads(json.dumps(rs.json_safe(study.resolved)))
+    res.pop("output", None)
+    res.pop("name", None)
+    res.pop("description", None)
+    opt = dict(res.get("optimizer", {}))
+    for k in ("gens", "dask", "checkpoint"):
+        opt.pop(k, None)
+    res["optimizer"] = opt
+    res["penalty_J1sup"] = penalty
+    return hashlib.sha256(json.dumps(res, sort_keys=True).encode()).hexdigest()[:16]
+
+
+# ----------------------------------------------------------------------------- state
+
+_DATA_KEYS = ("rank", "crowding", "n_gen", "n_iter")
+
+
+def population_arrays(pop: Population) -> dict[str, np.ndarray]:
+    """Compact arrays of a population (what the checkpoint stores)."""
+    X, F, G, CV = pop.get("X", "F", "G", "CV")
+    out = {"X": np.asarray(X, float), "F": np.asarray(F, float), "G": np.asarray(G, float),
+           "CV": np.asarray(CV, float).reshape(len(pop), -1)}
+    for k in _DATA_KEYS:
+        vals = [ind.data.get(k) for ind in pop]
+        if all(v is not None for v in vals):
+            out[f"data_{k}"] = np.asarray(vals, dtype=float)
+    return out
+
+
+def population_from_arrays(arrays: dict[str, np.ndarray]) -> Population:
+    pop = Population.new("X", arrays["X"])
+    n = len(arrays["X"])
+    for i, ind in enumerate(pop):
+        ind.F = arrays["F"][i].copy()
+        ind.G = arrays["G"][i].copy()
+        ind.H = np.zeros(0)
+        ind.CV = arrays["CV"][i].copy()
+        ind.evaluated.update({"F", "G", "H"})
+        for k in _DATA_KEYS:
+            a = arrays.get(f"data_{k}")
+            if a is not None and len(a) == n:
+                v = a[i]
+                ind.data[k] = int(v) if k != "crowding" else float(v)
+    return pop
+
+
+def restore(algorithm, arrays: dict[str, np.ndarray], meta: dict) -> None:
+    """Put a set-up algorithm into the state recorded after generation ``meta['n_gen']``."""
+    algorithm.pop = population_from_arrays(arrays)
+    algorithm.off = None
+    algorithm.random_state.bit_generator.state = meta["rng"]
+    algorithm.evaluator.n_eval = int(meta["n_eval"])
+    algorithm.is_initialized = True
+    algorithm.start_time = time.time()
+    algorithm.n_iter = int(meta["n_gen"])
+    algorithm._set_optimum()
+    algorithm.termination.update(algorithm)
+    algorithm.n_iter = int(meta["n_gen"]) + 1
+
+
+# ----------------------------------------------------------------------------- callback
+
+class Recorder(Callback):
+    """After each generation: a compact history row, the checkpoint, the progress line."""
+
+    def __init__(self, study: Study, problem: StudyProblem, out: Path, meta: dict, progress: bool,
+                 history: list[dict], elapsed0: float, stop_after: int | None = None):
+        super().__init__()
+        self.study, self.problem, self.out, self.meta = study, problem, out, meta
+        self.progress, self.history, self.elapsed0 = progress, history, elapsed0
+        self.stop_after = stop_after
+        self.t0 = time.perf_counter()
+        kill = os.environ.get(KILL_AFTER_ENV)
+        self.kill_after = int(kill) if kill and kill.isdigit() else None
+
+    def elapsed(self) -> float:
+        return self.elapsed0 + time.perf_counter() - self.t0
+
+    def notify(self, algorithm):
+        g = int(algorithm.n_iter)
+        pop = algorithm.pop
+        arrays = population_arrays(pop)
+        feas = arrays["CV"][:, 0] <= 0
+        row = {"generation": g, "evaluations": int(algorithm.evaluator.n_eval), "feasible": int(feas.sum()),
+               "elapsed_s": round(self.elapsed(), 3)}
+        F = arrays["F"][feas]
+        row["front_size"] = int(len(NonDominatedSorting().do(F, only_non_dominated_front=True))) if len(F) else 0
+        for j, col in enumerate(self.problem.columns):
+            row[f"min_{col}"] = float(F[:, j].min()) if len(F) else float("nan")
+        self.history.append(row)
+        if self.study.optimizer.checkpoint:
+            meta = {**self.meta, "n_gen": g, "n_eval": row["evaluations"], "elapsed_s": row["elapsed_s"],
+                    "rng": algorithm.random_state.bit_generator.state}
+            hist = {f"hist_{k}": np.array([h[k] for h in self.history], dtype=float) for k in row}
+            rs.save_checkpoint(self.out / rs.CHECKPOINT, {**arrays, **hist}, meta)
+        if self.progress:
+            best = "  ".join(f"{c} {row[f'min_{c}']:.4g}" for c in self.problem.columns)
+            sys.stderr.write(f"\r  gen {g}/{self.study.optimizer.gens}  evals {row['evaluations']}  "
+                             f"feasible {row['feasible']}  front {row['front_size']}  best {best}  "
+                             f"{row['elapsed_s']:.1f} s   ")
+            sys.stderr.flush()
+        if self.kill_after is not None and g >= self.kill_after:
+            os.kill(os.getpid(), signal.SIGKILL)
+        if self.stop_after is not None and g >= self.stop_after and g < self.study.optimizer.gens:
+            raise Interrupted(g)
+
+
+def _history_from_arrays(arrays: dict[str, np.ndarray]) -> list[dict]:
+    keys = [k[5:] for k in arrays if k.startswith("hist_")]
+    n = len(arrays[f"hist_{keys[0]}"]) if keys else 0
+    rows = []
+    for i in range(n):
+        r = {}
+        for k in keys:
+            v = float(arrays[f"hist_{k}"][i])
+            r[k] = int(v) if k in ("generation", "evaluations", "feasible", "front_size") else v
+        rows.append(r)
+    return rows
+
+
+# ----------------------------------------------------------------------------- front
+
+def front_table(study: Study, problem: StudyProblem, pop: Population) -> pd.DataFrame:
+    """Non-dominated feasible designs of ``pop``: parameter columns with units, then every index."""
+    X, F, CV = pop.get("X", "F", "CV")
+    feas = np.asarray(CV, float).reshape(len(pop), -1)[:, 0] <= 0
+    params = [f.column for f in study.free]
+    if not feas.any():
+        return pd.DataFrame(columns=params + study.objective_columns)
+    Z, F = np.asarray(X, float)[feas], np.asarray(F, float)[feas]
+    nd = NonDominatedSorting().do(F, only_non_dominated_front=True)
+    Z = Z[np.sort(nd)]
+    _, first = np.unique(Z, axis=0, return_index=True)
+    Z = Z[np.sort(first)]
+    Xp = decode(study, Z)
+    table = evaluate_study(study, Xp)
+    ok = table["stable"].to_numpy(bool)
+    df = pd.concat([pd.DataFrame(Xp, columns=params), table.drop(columns=["stable"])], axis=1)[ok]
+    order = np.lexsort([df[c].to_numpy() for c in reversed(study.objective_columns + params)])
+    return df.iloc[order].reset_index(drop=True)
+
+
+def criteria_table(study: Study, front: pd.DataFrame, s0: Reference,
+                   results_root: str | Path | None) -> tuple[pd.DataFrame, str]:
+    """criteria.csv: I/II/III picks (active), the optimum (passive), or a not-applicable row (lateral)."""
+    params = [f.column for f in study.free]
+    index_cols = [c for c in front.columns if c not in params]
+    if study.kind != "vertical":
+        return pd.DataFrame([{"criterion": "-", "met": False, "method": "n/a",
+                              "note": "criteria I-III are defined for vertical studies"}]), "n/a"
+    if study.config.strategy == "passive" or len(study.objectives) == 1:
+        return crit.passive_optimum_row(front, s0.value, params, index_cols, s0.source), "n/a"
+    kw = dict(to_z=lambda X: encode(study, X), from_z=lambda Z: decode(study, Z),
+              evaluate=lambda X: evaluate_study(study, X))
+    if study.config.layout == "S0":
+        own = crit.pick_all(front, s0.value, params, index_cols, fs0_table=None, s0_note=s0.source, **kw)
+        table = crit.pick_all(front, s0.value, params, index_cols, fs0_table=own, s0_note=s0.source, **kw)
+        return table, "this study (F&S0)"
+    fs0, note = fs0_reference(study, results_root)
+    table = crit.pick_all(front, s0.value, params, index_cols, fs0_table=fs0, fs0_note=note,
+                          s0_note=s0.source, **kw)
+    return table, note
+
+
+# ----------------------------------------------------------------------------- run
+
+def _versions() -> dict[str, str]:
+    from importlib.metadata import PackageNotFoundError, version
+    out = {"python": platform.python_version()}
+    for pkg in ("railopt", "pymoo", "numpy", "scipy", "pandas"):
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            out[pkg] = "unknown"
+    return out
+
+
+def _client(address: str | None):
+    """A dask.distributed client for ``address`` ('local' or 'local:N' starts an in-process cluster)."""
+    if not address:
+        return None, None
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise StudyError("--dask", "dask", "dask[distributed] is not installed; pip install 'railopt[dask]'") from None
+    if address.startswith("local"):
+        n = int(address.partition(":")[2] or 2)
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=False, dashboard_address=None)
+        return Client(cluster), cluster
+    try:
+        return Client(address, timeout=10), None
+    except OSError as exc:
+        raise StudyError("--dask", "dask", f"cannot reach the Dask scheduler at {address} ({exc})") from None
+
+
+def run_study(study: Study, *, resume: bool = False, progress: bool | None = None,
+              results_root: str | Path | None = None, stop_after: int | None = None,
+              log: Callable[[str], None] | None = None, client=None) -> RunResult:
+    """Optimise ``study`` and write its result files (see the module docstring).
+
+    ``progress``: per-generation line on stderr (default: when stderr is a
+    terminal).  ``results_root``: where reference results live (default: each
+    reference study's own output folder).  ``stop_after``: stop after that
+    generation as if interrupted (the checkpoint stays for ``resume``).
+    ``client``: a ``dask.distributed.Client`` (else ``study.optimizer.dask``).
+    """
+    if not study.free:
+        raise StudyError(study.path, "free", "nothing to optimise: declare free parameters with bounds")
+    progress = sys.stderr.isatty() if progress is None else progress
+    out = Path(study.output)
+    out.mkdir(parents=True, exist_ok=True)
+    ckpt = out / rs.CHECKPOINT
+    rs.write_yaml(out / "study.resolved.yaml", study.resolved)
+    state = rs.load_checkpoint(ckpt) if resume and ckpt.is_file() else None
+    if state is not None and state[1].get("penalty_J1sup", None) is not None:
+        penalty = Reference(state[1]["penalty_J1sup"], state[1].get("penalty_source", "checkpoint"))
+    elif state is not None and "penalty_J1sup" in state[1]:
+        penalty = Reference(None, state[1].get("penalty_source", "checkpoint"))
+    else:
+        penalty = passive_reference(study, results_root, compute=True, log=log)
+    fp = fingerprint(study, penalty.value)
+    if state is not None and state[1].get("fingerprint") != fp:
+        raise StudyError(study.path, "--resume", f"the checkpoint in {ckpt} is of a different study or settings "
+                         "(only --gens may change on resume); run without --resume to start again")
+    own_client, cluster = (None, None)
+    if client is None and study.optimizer.dask:
+        own_client, cluster = _client(study.optimizer.dask)
+        client = own_client
+    try:
+        problem = StudyProblem(study, penalty.value, client)
+        algorithm = make_algorithm(study)
+        history: list[dict] = []
+        meta = {"fingerprint": fp, "seed": study.seed, "penalty_J1sup": penalty.value,
+                "penalty_source": penalty.source, "study": study.name}
+        elapsed0, resumed_from = 0.0, None
+        if state is not None:
+            history = _history_from_arrays(state[0])
+            elapsed0 = float(state[1].get("elapsed_s", 0.0))
+            resumed_from = int(state[1]["n_gen"])
+        recorder = Recorder(study, problem, out, meta, progress, history, elapsed0, stop_after)
+        algorithm.setup(problem, termination=("n_gen", study.optimizer.gens), seed=study.seed, callback=recorder,
+                        verbose=False)
+        if state is not None:
+            restore(algorithm, state[0], state[1])
+            problem.n_evaluated = int(state[1]["n_eval"])
+        try:
+            while algorithm.has_next():
+                algorithm.next()
+        except Interrupted:
+            if progress:
+                sys.stderr.write("\n")
+            return RunResult(study, out, pd.DataFrame(), pd.DataFrame(),
+                             {"interrupted_after_generation": recorder.history[-1]["generation"]}, False)
+        if progress:
+            sys.stderr.write("\n")
+        wall = recorder.elapsed()
+        n_eval = int(algorithm.evaluator.n_eval)
+        front = front_table(study, problem, algorithm.pop)
+        s0 = s0_reference(study) if study.kind == "vertical" else Reference(None, "n/a")
+        criteria, fs0_source = criteria_table(study, front, s0, results_root)
+        rs.write_csv(out / "front.csv", front)
+        rs.write_csv(out / "criteria.csv", criteria)
+        rs.write_csv(out / "history.csv", pd.DataFrame(recorder.history))
+        info = {
+            "study": study.name, "file": study.path, "kind": study.kind,
+            "layout": study.config.layout, "strategy": study.config.strategy, "actuator": study.config.actuator,
+            "versions": _versions(), "seed": study.seed, "algorithm": study.optimizer.algorithm,
+            "pop": study.optimizer.pop, "generations": int(recorder.history[-1]["generation"]) if recorder.history
+            else 0, "evaluations": n_eval, "wall_time_s": round(wall, 3),
+            "evaluations_per_s": round(n_eval / wall, 2) if wall > 0 else None,
+            "resumed_from_generation": resumed_from, "objectives": study.objective_columns,
+            "front_size": len(front), "dask": study.optimizer.dask if client is not None else None,
+            "penalty": {"J1sup_passive_pct_g": penalty.value, "source": penalty.source},
+            "s0": {"J1sup_pct_g": s0.value, "source": s0.source}, "fs0": fs0_source,
+            "criteria_met": {str(r["criterion"]): bool(r["met"]) for _, r in criteria.iterrows()},
+            "finished": time.strftime("%Y-%m-%dT%H:%M:%S"), "host": platform.node(),
+        }
+        rs.write_json(out / "run.json", info)
+        return RunResult(study, out, front, criteria, info, True)
+    finally:
+        if own_client is not None:
+            own_client.close()
+        if cluster is not None:
+            cluster.close()
