@@ -281,7 +281,7 @@ def optimise(setup: QuarterSetup, free: Sequence[str], bounds: Mapping[str, tupl
         return float(J[0]), g
 
     res = so.minimize(fun, u0, jac=True, method="L-BFGS-B", bounds=[(0, 1)] * k,
-                      options={"ftol": 1e-13, "gtol": 1e-10, "maxiter": 200})
+                      options={"ftol": 1e-12, "gtol": 1e-7, "maxiter": 200})
     u = np.clip(res.x, 0, 1)
     x = lo + u * (hi - lo)
     j1 = float(j1_of(u)[0])
@@ -289,5 +289,6 @@ def optimise(setup: QuarterSetup, free: Sequence[str], bounds: Mapping[str, tupl
     return {"free": free, "optimum": {n: float(v) for n, v in zip(free, x)},
             "bounds": {n: [float(a), float(b)] for n, a, b in zip(free, lo, hi)},
             "J1_pct_g": j1, "J1_nominal_pct_g": j1n, "dJ1_pct": 100 * (1 - j1 / j1n),
-            "at_bound": at_bound, "converged": bool(res.success), "iterations": int(res.nit),
+            "at_bound": at_bound, "converged": bool(res.success), "message": str(res.message),
+            "iterations": int(res.nit),
             "evaluations": int(U0.shape[0] + res.nfev * (2 * k + 1))}
