@@ -1,0 +1,332 @@
+"""Lateral study files (``kind: lateral``): YAML mapping in, a frozen :class:`LateralStudy` out.
+
+Called by :func:`railopt.study.parse_study`; the same top-level keys as a vertical
+study, read for the plan-view model::
+
+    kind: lateral
+    vehicle: {base: lateral_reference, k_px: 3.646e5}     # values of configs/vehicle/<base>.yaml
+    layout: {type: L2, k1: 3.6e6, c1: 3.0e5, b1: 3.0e4}  # primary-yaw network: none, L1, L2, custom
+    strategy: {type: absolute_stiffness, K_u: 2.0e6}     # or passive
+    actuator: {type: ideal}
+    track:
+      V: 55                    # m/s running speed
+      Omega: 6.0e-8            # m, lateral roughness; eps: 0.008 s; cuton: 1000 m
+      curve: {R: 1000, transition: 100, cant_deficiency: 0.65}
+      speeds: {min: 5, max: 55, n: 11, search_max: 150}
+    free: {strategy.K_u: {min: 1.0e4, max: 1.0e7, scale: log}}
+    objectives: [torque, creep]
+    constraints: {zeta_min: {min: 0.05}}
+    optimizer: {algorithm: nsga2, pop: 24, gens: 12}
+
+Every problem is one ``StudyError(file, key, message)`` naming what is allowed.
+"""
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..networks import NetworkError, ParamSpec, parse_network
+from ..study import (VEHICLE_DIR, FreeParam, Optimizer, StudyError, _mapping, _num, _read_yaml, _unknown)
+from .config import LateralConfig, Speeds
+from .evaluate import INDEX_COLUMNS, OBJECTIVES
+from .model import LATERAL_KEYS, NETWORKS, STRATEGIES, ZERO_OK
+from .response import Curve, LateralTrack
+
+__all__ = ["LateralStudy", "parse_lateral_study", "load_lateral_vehicle", "DEFAULT_CONSTRAINTS"]
+
+TOP_KEYS = ("name", "description", "kind", "vehicle", "layout", "strategy", "actuator", "track", "free",
+            "objectives", "constraints", "reference", "optimizer", "seed", "output")
+TRACK_KEYS = ("V", "Omega", "eps", "cuton", "curve", "speeds")
+CURVE_KEYS = ("R", "transition", "cant_deficiency", "start", "settle", "dt")
+SPEED_KEYS = ("min", "max", "n", "search_max")
+ALGORITHMS = ("ga", "nsga2")
+#: the stability requirement of the active studies unless a study says otherwise
+DEFAULT_CONSTRAINTS = {"zeta_min": {"min": 0.05}}
+
+
+@dataclass(frozen=True)
+class LateralStudy:
+    """A validated lateral study; the attributes the optimiser uses match :class:`railopt.study.Study`."""
+
+    name: str
+    path: str
+    config: LateralConfig
+    values: Mapping[str, float]
+    units: Mapping[str, str]
+    free: tuple[FreeParam, ...]
+    objectives: tuple[str, ...]
+    optimizer: Optimizer
+    seed: int
+    output: str
+    resolved: Mapping[str, Any] = field(repr=False, default_factory=dict)
+    kind: str = "lateral"
+    description: str = ""
+    constraints: Mapping[str, Any] = field(default_factory=dict)
+    reference: Mapping[str, Any] = field(default_factory=dict)
+
+    def design_values(self, X: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Flat value dict for a population: fixed values, then the free ones from ``X`` (P x k)."""
+        if X is None:
+            return {k: np.array([v]) for k, v in self.values.items()}
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        P = X.shape[0]
+        out = {k: np.full(P, v) for k, v in self.values.items()}
+        for j, fp in enumerate(self.free):
+            out[fp.key] = X[:, j].copy()
+        return out
+
+    @property
+    def objective_columns(self) -> list[str]:
+        """Index-table columns the optimiser minimises, in objective order."""
+        return [OBJECTIVES.get(o, o) for o in self.objectives]
+
+    @property
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.array([f.lo for f in self.free]), np.array([f.hi for f in self.free])
+
+
+def load_lateral_vehicle(file, raw: dict) -> tuple[dict, dict]:
+    """Vehicle values: the base file (default ``lateral_reference``) overridden by the study's keys."""
+    raw = dict(raw)
+    base = raw.pop("base", "lateral_reference")
+    if not isinstance(base, str):
+        raise StudyError(file, "vehicle.base", "expected a vehicle name or a path to a vehicle YAML file")
+    cand = [VEHICLE_DIR / f"{base}.yaml", Path(file).parent / base, Path(base)]
+    vpath = next((c for c in cand if c.is_file()), None)
+    if vpath is None:
+        names = sorted(p.stem for p in VEHICLE_DIR.glob("lateral*.yaml"))
+        raise StudyError(file, "vehicle.base", f"no lateral vehicle {base!r}; allowed: {', '.join(names)} or a path")
+    vals = _read_yaml(vpath)
+    for k in vals:
+        if k not in LATERAL_KEYS:
+            raise StudyError(vpath, k, f"unknown lateral vehicle key; allowed: {', '.join(LATERAL_KEYS)}")
+    _unknown(file, "vehicle", raw, ("base",) + tuple(LATERAL_KEYS))
+    vals.update(raw)
+    out = {}
+    for k in LATERAL_KEYS:
+        if k not in vals:
+            raise StudyError(vpath, k, "missing lateral vehicle value")
+        where = f"vehicle.{k}" if k in raw else k
+        out[k] = _num(vpath if k not in raw else file, where, vals[k], positive=k not in ZERO_OK, nonneg=True)
+    return out, {"base": base, **out}
+
+
+def _params(file, section: str, raw: dict, specs: tuple[ParamSpec, ...], extra=()) -> dict:
+    _unknown(file, section, raw, ("type",) + tuple(extra) + tuple(p.name for p in specs))
+    out = {}
+    for p in specs:
+        v = raw.get(p.name, p.default)
+        out[p.name] = _num(file, f"{section}.{p.name}", v, positive=p.log, nonneg=True)
+    return out
+
+
+def _custom_specs(file, network) -> tuple[ParamSpec, ...]:
+    if not isinstance(network, str):
+        raise StudyError(file, "layout.network", "a custom layout needs a network, e.g. \"k1 - c1 - b1\"")
+    try:
+        tree = parse_network(network)
+    except NetworkError as exc:
+        raise StudyError(file, "layout.network", str(exc)) from None
+    units = {"k": ("N/m", 3.646e6, (1e4, 1e8)), "c": ("N s/m", 5e4, (1e2, 1e7)), "b": ("kg", 1e3, (1.0, 1e5))}
+    specs = []
+    for name in tree.names():
+        unit, default, bounds = units[name[0]]
+        specs.append(ParamSpec(name, unit, default, bounds))
+    return tuple(specs)
+
+
+def _track(file, raw: dict) -> tuple[LateralTrack, Curve, Speeds]:
+    _unknown(file, "track", raw, TRACK_KEYS)
+    d = LateralTrack()
+    track = LateralTrack(V=_num(file, "track.V", raw.get("V", d.V), positive=True),
+                         Omega=_num(file, "track.Omega", raw.get("Omega", d.Omega), positive=True),
+                         eps=_num(file, "track.eps", raw.get("eps", d.eps), positive=True),
+                         cuton=_num(file, "track.cuton", raw.get("cuton", d.cuton), positive=True))
+    craw = _mapping(file, "track.curve", raw.get("curve"))
+    _unknown(file, "track.curve", craw, CURVE_KEYS)
+    c = Curve()
+    curve = Curve(R=_num(file, "track.curve.R", craw.get("R", c.R), positive=True),
+                  transition=_num(file, "track.curve.transition", craw.get("transition", c.transition), positive=True),
+                  cant_deficiency=_num(file, "track.curve.cant_deficiency",
+                                       craw.get("cant_deficiency", c.cant_deficiency)),
+                  start=_num(file, "track.curve.start", craw.get("start", c.start), nonneg=True),
+                  settle=_num(file, "track.curve.settle", craw.get("settle", c.settle), positive=True),
+                  dt=_num(file, "track.curve.dt", craw.get("dt", c.dt), positive=True))
+    if curve.dt > 0.02:
+        raise StudyError(file, "track.curve.dt", f"at most 0.02 s to resolve the kinematic mode, got {curve.dt:g}")
+    sraw = _mapping(file, "track.speeds", raw.get("speeds"))
+    _unknown(file, "track.speeds", sraw, SPEED_KEYS)
+    s = Speeds()
+    n = sraw.get("n", s.n)
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise StudyError(file, "track.speeds.n", f"expected a whole number >= 1, got {n!r}")
+    speeds = Speeds(min=_num(file, "track.speeds.min", sraw.get("min", s.min), positive=True),
+                    max=_num(file, "track.speeds.max", sraw.get("max", max(s.max, track.V)), positive=True),
+                    n=n, search_max=_num(file, "track.speeds.search_max", sraw.get("search_max", s.search_max),
+                                         positive=True))
+    if speeds.max < speeds.min:
+        raise StudyError(file, "track.speeds", f"max ({speeds.max:g}) must not be below min ({speeds.min:g})")
+    if speeds.search_max <= speeds.min:
+        raise StudyError(file, "track.speeds.search_max", f"must be above min ({speeds.min:g})")
+    return track, curve, speeds
+
+
+def _free(file, fraw: dict, sections: dict, specs: dict, units: dict) -> list[FreeParam]:
+    free = []
+    for path, spec in fraw.items():
+        sec, _, key = str(path).partition(".")
+        if sec not in sections or key not in sections[sec]:
+            allowed = [f"{s}.{k}" for s in ("layout", "strategy") for k in sorted(sections[s])]
+            raise StudyError(file, f"free.{path}", f"not a parameter of this study; allowed: "
+                             f"{', '.join(allowed) or 'none'} or vehicle.<key>")
+        if key == "l_wx":
+            raise StudyError(file, f"free.{path}", "the wheelset spacing sets the delays and cannot be free")
+        pspec = specs.get(key) if sec != "vehicle" else None
+        if isinstance(spec, (list, tuple)):
+            if len(spec) != 2:
+                raise StudyError(file, f"free.{path}", "bounds as [min, max] or {min:, max:, scale: log|linear}")
+            spec = {"min": spec[0], "max": spec[1]}
+        spec = _mapping(file, f"free.{path}", spec)
+        _unknown(file, f"free.{path}", spec, ("min", "max", "scale"))
+        lo_d, hi_d = pspec.bounds if pspec else (None, None)
+        if spec.get("min", lo_d) is None or spec.get("max", hi_d) is None:
+            raise StudyError(file, f"free.{path}", "needs min and max")
+        lo = _num(file, f"free.{path}.min", spec.get("min", lo_d))
+        hi = _num(file, f"free.{path}.max", spec.get("max", hi_d))
+        scale = spec.get("scale", "log" if (pspec.log if pspec else True) else "linear")
+        if scale not in ("log", "linear"):
+            raise StudyError(file, f"free.{path}.scale", f"unknown scale {scale!r}; allowed: log, linear")
+        if not lo < hi:
+            raise StudyError(file, f"free.{path}", f"min ({lo:g}) must be below max ({hi:g})")
+        if lo < 0 or (scale == "log" and lo <= 0):
+            raise StudyError(file, f"free.{path}.min", "must be > 0 for a log scale" if scale == "log" else "must be >= 0")
+        free.append(FreeParam(str(path), key, lo, hi, scale == "log", units.get(key, "-")))
+    return free
+
+
+def _constraints(file, raw: Mapping) -> dict:
+    out = {}
+    columns = [c for c in INDEX_COLUMNS if c != "stable"]
+    for col, spec in raw.items():
+        if col not in columns:
+            raise StudyError(file, f"constraints.{col}", f"unknown index column; allowed: {', '.join(columns)}")
+        spec = _mapping(file, f"constraints.{col}", spec)
+        if not spec:
+            raise StudyError(file, f"constraints.{col}", "expected {min: value} and/or {max: value}")
+        _unknown(file, f"constraints.{col}", spec, ("min", "max"))
+        out[col] = {k: _num(file, f"constraints.{col}.{k}", v) for k, v in spec.items()}
+        if "min" in out[col] and "max" in out[col] and out[col]["min"] > out[col]["max"]:
+            raise StudyError(file, f"constraints.{col}", "min must not exceed max")
+    return out
+
+
+def _optimizer(file, raw: dict, nobj: int) -> tuple[Optimizer, dict]:
+    _unknown(file, "optimizer", raw, ("algorithm", "pop", "gens", "dask", "checkpoint", "penalty"))
+    algorithm = raw.get("algorithm", "ga" if nobj == 1 else "nsga2")
+    if algorithm not in ALGORITHMS:
+        raise StudyError(file, "optimizer.algorithm", f"unknown algorithm {algorithm!r}; allowed: {', '.join(ALGORITHMS)}")
+    ints = {}
+    for key, default, least in (("pop", 24, 4), ("gens", 12, 1)):
+        v = raw.get(key, default)
+        if isinstance(v, bool) or not isinstance(v, int) or v < least:
+            raise StudyError(file, f"optimizer.{key}", f"expected a whole number >= {least}, got {v!r}")
+        ints[key] = v
+    dask = raw.get("dask")
+    if dask is not None and not isinstance(dask, str):
+        raise StudyError(file, "optimizer.dask", "expected a scheduler address such as tcp://127.0.0.1:8786")
+    for key in ("checkpoint", "penalty"):
+        if key in raw and not isinstance(raw[key], bool):
+            raise StudyError(file, f"optimizer.{key}", "expected true or false")
+    opt = Optimizer(algorithm, ints["pop"], ints["gens"], dask, raw.get("checkpoint", True), raw.get("penalty", True))
+    return opt, {"algorithm": algorithm, "pop": opt.pop, "gens": opt.gens, "dask": dask,
+                 "checkpoint": opt.checkpoint, "penalty": opt.penalty}
+
+
+def parse_lateral_study(data: Mapping, file: str | Path = "<study>") -> LateralStudy:
+    """Validate a lateral study mapping (already read from YAML)."""
+    data = copy.deepcopy(dict(data))
+    _unknown(file, "", data, TOP_KEYS)
+    name = data.get("name") or Path(str(file)).stem
+    if not isinstance(name, str):
+        raise StudyError(file, "name", "expected a string")
+    vehicle, vres = load_lateral_vehicle(file, _mapping(file, "vehicle", data.get("vehicle")))
+    units = {k: u for k, (u, _) in LATERAL_KEYS.items()}
+    # primary-yaw network
+    lraw = _mapping(file, "layout", data.get("layout", {"type": "none"}))
+    ltype = lraw.get("type", "none")
+    allowed = list(NETWORKS) + ["custom"]
+    if ltype not in allowed:
+        raise StudyError(file, "layout.type", f"unknown primary-yaw network {ltype!r}; allowed: {', '.join(allowed)}")
+    network = None
+    if ltype == "custom":
+        network = lraw.get("network")
+        lspecs = _custom_specs(file, network)
+        for p in lspecs:
+            if p.name in LATERAL_KEYS or p.name == "K_u":
+                raise StudyError(file, "layout.network", f"element name {p.name!r} clashes with a vehicle value")
+        extra = ("network",)
+    else:
+        if "network" in lraw:
+            raise StudyError(file, "layout.network", "only a custom layout takes a network")
+        lspecs, extra = NETWORKS[ltype].params, ()
+    layout = _params(file, "layout", lraw, lspecs, extra)
+    units.update({p.name: p.unit for p in lspecs})
+    # strategy and actuator
+    sraw = _mapping(file, "strategy", data.get("strategy", {"type": "passive"}))
+    stype = sraw.get("type", "passive")
+    if stype not in STRATEGIES:
+        raise StudyError(file, "strategy.type", f"unknown lateral strategy {stype!r}; allowed: {', '.join(STRATEGIES)}")
+    strategy = _params(file, "strategy", sraw, STRATEGIES[stype])
+    units.update({p.name: p.unit for p in STRATEGIES[stype]})
+    araw = _mapping(file, "actuator", data.get("actuator", {"type": "ideal"}))
+    _unknown(file, "actuator", araw, ("type",))
+    if araw.get("type", "ideal") != "ideal":
+        raise StudyError(file, "actuator.type", f"unknown lateral actuator {araw.get('type')!r}; allowed: ideal")
+    track, curve, speeds = _track(file, _mapping(file, "track", data.get("track")))
+    values = {**vehicle, **layout, **strategy}
+    sections = {"vehicle": set(LATERAL_KEYS), "layout": set(layout), "strategy": set(strategy)}
+    specs = {p.name: p for p in tuple(lspecs) + STRATEGIES[stype]}
+    free = _free(file, _mapping(file, "free", data.get("free")), sections, specs, units)
+    # objectives and constraints
+    default_obj = ["creep"] if stype == "passive" else ["torque", "creep"]
+    objectives = data.get("objectives", default_obj)
+    if isinstance(objectives, str):
+        objectives = [objectives]
+    allowed_obj = list(OBJECTIVES) + [c for c in INDEX_COLUMNS if c not in ("stable", "zeta_min", "zeta_V")]
+    if not isinstance(objectives, list) or not objectives:
+        raise StudyError(file, "objectives", f"expected a list; allowed: {', '.join(OBJECTIVES)}")
+    for o in objectives:
+        if o not in allowed_obj:
+            raise StudyError(file, "objectives", f"unknown lateral objective {o!r}; allowed: {', '.join(OBJECTIVES)} "
+                             "or an index column")
+    if stype == "passive" and any(OBJECTIVES.get(o, o).startswith("tau") for o in objectives):
+        raise StudyError(file, "objectives", "a passive study has no control torque to minimise")
+    constraints = _constraints(file, _mapping(file, "constraints", data.get("constraints", DEFAULT_CONSTRAINTS)))
+    optimizer, ores = _optimizer(file, _mapping(file, "optimizer", data.get("optimizer")), len(objectives))
+    seed = data.get("seed", 1)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise StudyError(file, "seed", f"expected a whole number >= 0, got {seed!r}")
+    output = data.get("output", f"results/{name}")
+    if not isinstance(output, str):
+        raise StudyError(file, "output", "expected a folder path")
+    reference = _mapping(file, "reference", data.get("reference"))
+    config = LateralConfig(layout=ltype, network=network, strategy=stype, actuator="ideal", track=track,
+                           curve=curve, speeds=speeds)
+    resolved = {
+        "name": name, "kind": "lateral", "description": data.get("description", ""),
+        "vehicle": vres,
+        "layout": {"type": ltype, **({"network": network} if network else {}), **layout},
+        "strategy": {"type": stype, **strategy}, "actuator": {"type": "ideal"},
+        "track": {"V": track.V, "Omega": track.Omega, "eps": track.eps, "cuton": track.cuton,
+                  "curve": {k: getattr(curve, k) for k in CURVE_KEYS},
+                  "speeds": {k: getattr(speeds, k) for k in SPEED_KEYS}},
+        "free": {f.path: {"min": f.lo, "max": f.hi, "scale": "log" if f.log else "linear"} for f in free},
+        "objectives": list(objectives), "constraints": constraints, "reference": reference,
+        "optimizer": ores, "seed": seed, "output": output,
+    }
+    return LateralStudy(name, str(file), config, values, units, tuple(free), tuple(objectives), optimizer, seed,
+                        output, resolved, "lateral", str(data.get("description", "")), constraints, reference)
