@@ -1,0 +1,427 @@
+"""Seeded time-domain simulation of the stochastic and gradient responses (nonlinear laws, thesis 5.3.3).
+
+The adaptive-stiffness law (Eq. 5.18–5.25) is a linear closed loop plus a
+static nonlinearity, ``F_nl,i = kappa |z'_v,i| z_D,i``, added to the commanded
+force of each suspension.  Its indices cannot come from a Lyapunov solve, so
+they are estimated here by simulation:
+
+* **Stochastic track** (thesis 3.7.1): the white track velocity of intensity
+  ``q = noise_intensity(track)`` (positive-frequency convention, so that a
+  sample variance is directly comparable with :func:`stochastic.covariance`)
+  is held constant over each step ``dt`` (samples ``N(0, q/dt)``), passes the
+  20 Hz low-pass of each wheelset and reaches wheelset j ``d_j = tau_j/dt``
+  steps later (the step divides every delay exactly).  The linear part is
+  discretised exactly (zero-order hold); the nonlinear force is evaluated at
+  each step from the state and held over the step.  The piecewise-constant
+  white input has the PSD ``q sinc^2(f dt)``: with dt ~ 1.8 ms its loss at
+  20 Hz is 0.4 %, and the bias on J1 is well below the sampling error.
+* **Record length and sampling error**: after a warm-up of ``WARMUP_S``
+  seconds the record (``T_sim``, default 120 s) is cut into ``N_BATCH``
+  batches; the second moments of each batch give the estimate (their mean) and
+  its standard error (batch means, ``std / sqrt(N_BATCH)``).  For J1 = sigma
+  the error propagates as ``se_J1 = se_var / (2 J1)``; it is reported in the
+  columns ``J1L_se_pct_g`` … ``J1sup_se_pct_g`` and ``J4_se_W``.  Every design
+  of a population sees the same track (common random numbers, seed
+  ``sim_seed``), so differences between designs are much more accurate than
+  the absolute error.
+* **Gradient** (Eq. 3.89): the same loop with the piecewise-constant track
+  acceleration of :func:`railopt.track.gradient_accel` on a grid refined to
+  about ``DT_TARGET``; with kappa = 0 it reproduces :mod:`.gradient` exactly.
+
+An unstable linear part, or a simulation that diverges, is an infeasible
+design (stable False, NaN indices), never a crash.
+"""
+from __future__ import annotations
+
+from typing import Mapping
+
+import numpy as np
+import pandas as pd
+import scipy.linalg as sla
+
+from ..linear import SSBatch, connect, rename, static_gain
+from ..track import Track, noise_intensity
+from ..vehicle import delays
+from . import stochastic
+from .gradient import refine_peak
+
+__all__ = ["DT_TARGET", "WARMUP_S", "N_BATCH", "SE_COLUMNS", "sim_step", "zoh", "simulate_inputs",
+           "with_track_filter", "stochastic_moments", "batch_stats", "gradient_response", "assemble", "evaluate_adaptive", "NL_SIGNALS"]
+
+DT_TARGET = 2.0e-3        # s, largest simulation step
+WARMUP_S = 20.0           # s, discarded start of each stochastic record
+N_BATCH = 20              # batches for the batch-means standard error
+NL_SIGNALS = ("vel_L", "vel_T", "zD1", "zD2")
+SE_COLUMNS = ["J1L_se_pct_g", "J1M_se_pct_g", "J1T_se_pct_g", "J1sup_se_pct_g", "J4_se_W"]
+_DIVERGED = 1e6           # |state| beyond this: the simulation diverged
+
+
+# -- grid and discretisation ----------------------------------------------------------------
+
+def sim_step(track: Track, tau: np.ndarray, dt_target: float = DT_TARGET) -> tuple[float, int, np.ndarray]:
+    """Step ``dt <= dt_target`` dividing every delay and the gradient grid: ``(dt, m, d)``.
+
+    ``m`` is the refinement of :func:`railopt.track.gradient_grid`'s step and
+    ``d`` the delays in steps (integers).
+    """
+    from ..track import gradient_grid
+    dt_g, _, _ = gradient_grid(track, tau)
+    m = max(1, int(np.ceil(dt_g / dt_target - 1e-9)))
+    dt = dt_g / m
+    d = np.round(np.asarray(tau) / dt).astype(np.int64)
+    return dt, m, d
+
+
+def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation ``Phi = e^{A dt}``, ``Gam = int_0^dt e^{A s} ds B`` (batched)."""
+    P, n, m = B.shape
+    M = np.zeros((P, n + m, n + m))
+    M[:, :n, :n] = A
+    M[:, :n, n:] = B
+    E = sla.expm(M * dt)
+    return E[:, :n, :n].copy(), E[:, :n, n:].copy()
+
+
+# -- the simulation kernel ------------------------------------------------------------------
+
+def _kernel_py(Phi, Gam, Cy, Dy, Cn, kappa, U, n_warm, n_batch, batch_len, pa, pb, store):
+    """Reference implementation of :func:`_kernel` (same arguments; used when numba is missing)."""
+    P, n = Phi.shape[0], Phi.shape[1]
+    p, mu = Cy.shape[1], U.shape[1]
+    nsteps = n_warm + n_batch * batch_len
+    mom = np.zeros((P, max(n_batch, 1), p + len(pa)))
+    ys = np.zeros((P, nsteps if store else 1, p))
+    ok = np.ones(P, dtype=np.bool_)
+    for k in range(P):
+        x = np.zeros(n)
+        for t in range(nsteps):
+            z = Cn[k] @ x
+            f = np.array([kappa[k] * abs(z[0]) * z[2], kappa[k] * abs(z[1]) * z[3]])
+            u = np.concatenate([U[t], f])
+            y = Cy[k] @ x + Dy[k] @ u
+            if store:
+                ys[k, t] = y
+            if t >= n_warm and n_batch > 0:
+                b = (t - n_warm) // batch_len
+                mom[k, b, :p] += y * y
+                mom[k, b, p:] += y[pa] * y[pb]
+            x = Phi[k] @ x + Gam[k] @ u
+            if not np.all(np.abs(x) < _DIVERGED):
+                ok[k] = False
+                break
+    if n_batch > 0:
+        mom /= batch_len
+    return mom, ys, ok
+
+
+try:  # pragma: no cover - exercised whenever numba is installed (a declared dependency)
+    import numba
+
+    @numba.njit(cache=True)
+    def _kernel(Phi, Gam, Cy, Dy, Cn, kappa, U, n_warm, n_batch, batch_len, pa, pb, store):
+        P, n = Phi.shape[0], Phi.shape[1]
+        p, mu, m = Cy.shape[1], U.shape[1], Gam.shape[2]
+        npair = pa.shape[0]
+        nsteps = n_warm + n_batch * batch_len
+        mom = np.zeros((P, max(n_batch, 1), p + npair))
+        ys = np.zeros((P, nsteps if store else 1, p))
+        ok = np.ones(P, dtype=np.bool_)
+        x = np.zeros(n)
+        xn = np.zeros(n)
+        u = np.zeros(m)
+        y = np.zeros(p)
+        for k in range(P):
+            x[:] = 0.0
+            for t in range(nsteps):
+                z0 = 0.0
+                z1 = 0.0
+                z2 = 0.0
+                z3 = 0.0
+                for j in range(n):
+                    z0 += Cn[k, 0, j] * x[j]
+                    z1 += Cn[k, 1, j] * x[j]
+                    z2 += Cn[k, 2, j] * x[j]
+                    z3 += Cn[k, 3, j] * x[j]
+                for j in range(mu):
+                    u[j] = U[t, j]
+                u[mu] = kappa[k] * abs(z0) * z2
+                u[mu + 1] = kappa[k] * abs(z1) * z3
+                if store or (t >= n_warm and n_batch > 0):
+                    for i in range(p):
+                        s = 0.0
+                        for j in range(n):
+                            s += Cy[k, i, j] * x[j]
+                        for j in range(m):
+                            s += Dy[k, i, j] * u[j]
+                        y[i] = s
+                    if store:
+                        for i in range(p):
+                            ys[k, t, i] = y[i]
+                    if t >= n_warm and n_batch > 0:
+                        b = (t - n_warm) // batch_len
+                        for i in range(p):
+                            mom[k, b, i] += y[i] * y[i]
+                        for q in range(npair):
+                            mom[k, b, p + q] += y[pa[q]] * y[pb[q]]
+                big = 0.0
+                for i in range(n):
+                    s = 0.0
+                    for j in range(n):
+                        s += Phi[k, i, j] * x[j]
+                    for j in range(m):
+                        s += Gam[k, i, j] * u[j]
+                    xn[i] = s
+                    if not abs(s) < _DIVERGED:
+                        big = 1.0
+                x[:] = xn
+                if big > 0.0:
+                    ok[k] = False
+                    break
+        if n_batch > 0:
+            for k in range(P):
+                for b in range(n_batch):
+                    for i in range(p + npair):
+                        mom[k, b, i] /= batch_len
+        return mom, ys, ok
+except ImportError:  # pragma: no cover
+    _kernel = _kernel_py
+
+
+def simulate_inputs(sys: SSBatch, U: np.ndarray, dt: float, outputs: list[str], kappa: np.ndarray | None = None,
+                    n_warm: int = 0, n_batch: int = 0, pairs: list[tuple[str, str]] = (), store: bool = False):
+    """Simulate ``sys`` (inputs: the columns of ``U`` then, if it has them, ``Fnl1, Fnl2``) on a step ``dt``.
+
+    ``U`` ``(N, mu)`` is the same input sequence for every design, held over each
+    step.  ``Fnl1, Fnl2`` are fed back as ``kappa |vel_i| z_D,i`` from the
+    outputs ``vel_L, vel_T, zD1, zD2`` (with kappa 0 or no such inputs the
+    simulation is linear).  Returns ``(moments, y, ok)``: per-batch mean
+    squares of the outputs and mean products of the ``pairs`` (``(P, n_batch,
+    p + len(pairs))``), the stored outputs ``(P, N, p)`` if ``store``, and the
+    designs whose simulation stayed bounded.
+    """
+    P = sys.size
+    mu = U.shape[1]
+    nl = "Fnl1" in sys.inputs
+    if nl:
+        order = [i for i in range(len(sys.inputs)) if sys.inputs[i] not in ("Fnl1", "Fnl2")] + \
+            sys.input_index(["Fnl1", "Fnl2"])
+        B, D = sys.B[:, :, order], sys.D[:, :, order]
+    else:
+        B = np.concatenate([sys.B, np.zeros((P, sys.nstates, 2))], axis=2)
+        D = np.concatenate([sys.D, np.zeros((P, len(sys.outputs), 2))], axis=2)
+    if B.shape[2] != mu + 2:
+        raise ValueError(f"simulate_inputs: U has {mu} columns, the system {B.shape[2] - 2} inputs")
+    Phi, Gam = zoh(sys.A, B, dt)
+    sel = sys.output_index(outputs)
+    Cy, Dy = sys.C[:, sel], D[:, sel]
+    if nl:
+        ncols = sys.output_index(list(NL_SIGNALS))
+        if np.any(D[:, ncols]):
+            raise ValueError("simulate_inputs: the nonlinearity's signals must not depend on its inputs directly")
+        Cn = sys.C[:, ncols]
+    else:
+        Cn = np.zeros((P, 4, sys.nstates))
+    kap = np.zeros(P) if (kappa is None or not nl) else np.broadcast_to(np.asarray(kappa, float), (P,)).copy()
+    pa = np.array([outputs.index(a) for a, _ in pairs], dtype=np.int64)
+    pb = np.array([outputs.index(b) for _, b in pairs], dtype=np.int64)
+    N = U.shape[0]
+    batch_len = (N - n_warm) // n_batch if n_batch > 0 else 0
+    if n_batch == 0:
+        n_warm = N
+    return _kernel(np.ascontiguousarray(Phi), np.ascontiguousarray(Gam), np.ascontiguousarray(Cy),
+                   np.ascontiguousarray(Dy), np.ascontiguousarray(Cn), kap, np.ascontiguousarray(U, dtype=float),
+                   int(n_warm), int(n_batch), int(batch_len), pa, pb, bool(store))
+
+
+def with_track_filter(sys: SSBatch, track: Track) -> SSBatch:
+    """:func:`stochastic.with_track_filter` keeping any inputs other than ``vw1..vw4`` (e.g. ``Fnl1, Fnl2``)."""
+    from ..track import lowpass_block
+    lp = lowpass_block(track, sys.size)
+    extra = [nm for nm in sys.inputs if nm not in ("vw1", "vw2", "vw3", "vw4")]
+    return connect([sys, lp], {f"vw{j}": {f"vw{j}": 1.0} for j in range(1, 5)},
+                   [f"w{j}" for j in range(1, 5)] + extra, list(sys.outputs))
+
+
+def stochastic_moments(sys: SSBatch, track: Track, tau: np.ndarray, outputs: list[str], T: float, seed: int,
+                       kappa: np.ndarray | None = None, pairs: list[tuple[str, str]] = (),
+                       n_batch: int = N_BATCH, warmup: float = WARMUP_S, dt_target: float = DT_TARGET):
+    """Batch second moments of ``outputs`` (and mean products of ``pairs``) on the stochastic track.
+
+    ``sys`` has inputs ``vw1..vw4`` (and optionally ``Fnl1, Fnl2``).  The record
+    of ``T`` seconds (after ``warmup``) is cut into ``n_batch`` batches.
+    Returns ``(batches, ok)``: ``(P, n_batch, p + len(pairs))`` batch means of
+    the squares and products, and the designs whose simulation stayed bounded.
+    :func:`batch_stats` turns them into estimates and standard errors.
+    """
+    full = with_track_filter(sys, track)
+    dt, _, d = sim_step(track, tau, dt_target)
+    iw = full.input_index([f"w{j}" for j in range(1, 5)])
+    sel = full.output_index(outputs)
+    if np.any(full.D[:, sel][:, :, iw]):
+        raise ValueError("stochastic_moments: outputs with direct feedthrough from white noise")
+    n_warm = int(round(warmup / dt))
+    batch_len = int(np.ceil(T / dt / n_batch))
+    N = n_warm + n_batch * batch_len
+    rng = np.random.default_rng(int(seed))
+    e = rng.standard_normal(N + int(d.max())) * np.sqrt(noise_intensity(track) / dt)
+    U = np.stack([e[d.max() - dj: d.max() - dj + N] for dj in d], axis=1)      # U[t, j] = e(t - d_j)
+    mom, _, ok = simulate_inputs(full, U, dt, list(outputs), kappa, n_warm, n_batch, list(pairs))
+    return mom, ok
+
+
+def batch_stats(batches: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Estimate (mean over batches) and its standard error ``std / sqrt(n_batch)`` (batch means)."""
+    nb = batches.shape[1]
+    return batches.mean(axis=1), batches.std(axis=1, ddof=1) / np.sqrt(nb)
+
+
+def gradient_response(sys: SSBatch, track: Track, tau: np.ndarray, outputs: list[str],
+                      kappa: np.ndarray | None = None, dt_target: float = DT_TARGET):
+    """Outputs along the railway gradient (Eq. 3.89) with the nonlinear feedback: ``(t, y (P, N, p), ok)``.
+
+    The track *acceleration* is piecewise constant on the grid of
+    :func:`railopt.track.gradient_grid` (refined ``m`` times), so the system
+    augmented with the four track-velocity integrators is simulated exactly
+    apart from the hold of the nonlinear force over each step.
+    """
+    from ..track import gradient_grid
+    dt, m, _ = sim_step(track, tau, dt_target)
+    _, on, off = gradient_grid(track, tau)
+    N = int(np.ceil(track.t_end / dt)) + 1
+    a = np.zeros((N, 4))
+    for j in range(4):
+        a[on[j] * m:off[j] * m, j] = track.grad_accel
+    # augment: [x; v]' = [[A, Bv], [0, 0]] [x; v] + [[0, Bnl], [I, 0]] [a; Fnl]
+    iv = sys.input_index([f"vw{j}" for j in range(1, 5)])
+    P, n = sys.size, sys.nstates
+    A = np.zeros((P, n + 4, n + 4))
+    A[:, :n, :n] = sys.A
+    A[:, :n, n:] = sys.B[:, :, iv]
+    nl = "Fnl1" in sys.inputs
+    B = np.zeros((P, n + 4, 4 + (2 if nl else 0)))
+    B[:, n:, :4] = np.eye(4)
+    C = np.concatenate([sys.C, sys.D[:, :, iv]], axis=2)
+    D = np.zeros((P, len(sys.outputs), B.shape[2]))
+    inputs = [f"a{j}" for j in range(1, 5)]
+    if nl:
+        inl = sys.input_index(["Fnl1", "Fnl2"])
+        B[:, :n, 4:] = sys.B[:, :, inl]
+        D[:, :, 4:] = sys.D[:, :, inl]
+        inputs += ["Fnl1", "Fnl2"]
+    aug = SSBatch(A, B, C, D, tuple(sys.states) + ("v1", "v2", "v3", "v4"), tuple(inputs), sys.outputs)
+    _, y, ok = simulate_inputs(aug, a, dt, list(outputs), kappa, store=True)
+    return np.arange(N) * dt, y, ok
+
+
+# -- the adaptive-stiffness strategy ---------------------------------------------------------
+
+def assemble(values: Mapping[str, np.ndarray], config, ctrl: SSBatch, extra: tuple[str, ...] = ("Fnl1", "Fnl2")):
+    """Closed loop of plant, ``ctrl`` and the study's actuator with the controller inputs ``extra`` left open.
+
+    The same wiring as :func:`railopt.system.build`; the result has inputs
+    ``vw1..vw4`` followed by ``extra`` and the outputs of ``build`` plus ``vel_L, vel_T``.
+    """
+    from ..controllers import ACTUATORS
+    from ..system import as_arrays, build_plant
+    values = as_arrays(values)
+    plant, ok = build_plant(values, config)
+    P = plant.size
+    spec = ACTUATORS[config.actuator]
+    act = spec.build(values, plant, config.track) if spec.build else None
+    if act is None:
+        act = static_gain(np.tile(np.eye(2), (P, 1, 1)), ("Fc_in1", "Fc_in2"), ("Fa1", "Fa2"))
+    conn: dict = {}
+    for name in ctrl.inputs:
+        if name not in extra:
+            conn[name] = {name.split(":", 1)[-1]: 1.0}
+    for name in act.inputs:
+        conn[name] = {f"Fc{name[-1]}": 1.0} if name.startswith("Fc_in") else {name.split(":", 1)[-1]: 1.0}
+    plant = rename(plant, inputs={"Fu1": "Fu_in1", "Fu2": "Fu_in2"})
+    conn["Fu_in1"] = {"Fa1": 1.0}
+    conn["Fu_in2"] = {"Fa2": 1.0}
+    outputs = list(plant.outputs) + ["Fc1", "Fc2", "Fa1", "Fa2"]
+    sys = connect([plant, ctrl, act], conn, [f"vw{j}" for j in range(1, 5)] + list(extra), outputs)
+    return sys, ok, values
+
+
+def _single(values, key) -> float:
+    v = np.atleast_1d(values[key])
+    if not np.allclose(v, v[0]):
+        raise ValueError(f"{key} must be the same for a whole population")
+    return float(v[0])
+
+
+def evaluate_adaptive(values: Mapping[str, np.ndarray], config, control_variate: bool = True) -> pd.DataFrame:
+    """Indices of the HPF skyhook with adaptive stiffness (Eq. 5.18–5.25) by time-domain simulation.
+
+    Same columns as :func:`railopt.analysis.indices.evaluate` plus the sampling
+    errors ``J1L_se_pct_g, J1M_se_pct_g, J1T_se_pct_g, J1sup_se_pct_g, J4_se_W``.
+    Stochastic record: ``T_sim`` seconds (strategy parameter, default 120 s)
+    after a 20 s warm-up, seed ``sim_seed``; gradient indices by simulating the
+    gradient with the nonlinearity.
+
+    ``control_variate``: each design is simulated twice on the same track, with
+    its kappa and with kappa = 0 (the linear HPF skyhook, whose moments are known
+    exactly from :func:`stochastic.covariance`), and every second moment is
+    estimated as ``exact_linear + mean(batch_nl - batch_lin)``.  The two records
+    are strongly correlated, so the sampling error (batch means of the
+    difference, reported) is several times smaller than that of the plain
+    estimate, and the discretisation bias of the held white input cancels to
+    first order.  Without it the plain sample moments are used.
+    """
+    from ..controllers import local_skyhook_block
+    from .indices import GRADIENT_OUTPUTS, INDEX_COLUMNS, STOCHASTIC_OUTPUTS, G, indices_from_stats
+    sys, ok, values = assemble(values, config, local_skyhook_block(values, extra_inputs=True))
+    tau = delays(_single(values, "l_v"), _single(values, "l_b"), config.track.V)
+    track = config.track
+    kappa = values["kappa"]
+    T, seed = _single(values, "T_sim"), int(_single(values, "sim_seed"))
+    lin = sys.select(inputs=[f"vw{j}" for j in range(1, 5)])
+    ok = ok & stochastic.is_stable(stochastic.with_track_filter(lin, track).A)
+    P = sys.size
+    outs = list(STOCHASTIC_OUTPUTS)
+    p = len(outs)
+    pairs = [("Fa1", "zDdot1"), ("Fa2", "zDdot2"), ("Fs1", "zDdot1"), ("Fs2", "zDdot2")]
+    Y = np.zeros((P, p, p))
+    se = np.full((P, p + len(pairs) + 1), np.nan)
+    peak = np.zeros((P, len(GRADIENT_OUTPUTS)))
+    idx = np.flatnonzero(ok)
+    if idx.size:
+        sub = sys.take(idx)
+        n = idx.size
+        if control_variate:
+            both = sys.take(np.concatenate([idx, idx]))
+            kap = np.concatenate([kappa[idx], np.zeros(n)])
+            batches, ok_s = stochastic_moments(both, track, tau, outs, T, seed, kap, pairs)
+            ok_s = ok_s[:n] & ok_s[n:]
+            Yl, _, _ = stochastic.covariance(lin.take(idx), track, tau, outs)
+            exact = np.concatenate([np.diagonal(Yl, axis1=1, axis2=2)] +
+                                   [Yl[:, outs.index(a), outs.index(b)][:, None] for a, b in pairs], axis=1)
+            batches = batches[:n] - batches[n:] + exact[:, None, :]
+        else:
+            batches, ok_s = stochastic_moments(sub, track, tau, outs, T, seed, kappa[idx], pairs)
+        j4 = batches[:, :, p] + batches[:, :, p + 1]
+        mean, s = batch_stats(np.concatenate([batches, j4[:, :, None]], axis=2))
+        _, yg, ok_g = gradient_response(sub, track, tau, GRADIENT_OUTPUTS, kappa[idx])
+        Ysub = np.zeros((n, p, p))
+        Ysub[:, np.arange(p), np.arange(p)] = mean[:, :p]
+        for q, (a, b) in enumerate(pairs):
+            ia, ib = outs.index(a), outs.index(b)
+            Ysub[:, ia, ib] = Ysub[:, ib, ia] = mean[:, p + q]
+        pk = refine_peak(yg)
+        good = ok_s & ok_g & np.isfinite(pk).all(axis=1) & np.isfinite(mean).all(axis=1)
+        Y[idx] = np.where(good[:, None, None], Ysub, 0.0)
+        se[idx] = s
+        peak[idx] = np.where(good[:, None], pk, 0.0)
+        ok[idx] = good
+    df = indices_from_stats(Y, peak, values["c_p"], ok)
+    ix = {nm: i for i, nm in enumerate(outs)}
+    for pos in "LMT":
+        var = np.diagonal(Y, axis1=1, axis2=2)[:, ix[f"acc_{pos}"]]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            df[f"J1{pos}_se_pct_g"] = 100 * se[:, ix[f"acc_{pos}"]] / (2 * np.sqrt(var)) / G
+    worst = np.argmax(df[["J1L_pct_g", "J1M_pct_g", "J1T_pct_g"]].fillna(-1).to_numpy(), axis=1)
+    df["J1sup_se_pct_g"] = df[["J1L_se_pct_g", "J1M_se_pct_g", "J1T_se_pct_g"]].to_numpy()[np.arange(P), worst]
+    df["J4_se_W"] = se[:, -1]
+    df.loc[~ok, SE_COLUMNS] = np.nan
+    return df[INDEX_COLUMNS[:-1] + SE_COLUMNS + ["stable"]]
