@@ -1,0 +1,67 @@
+"""Gain responses of the vehicle to the leading-wheelset input (thesis Fig. 3.9).
+
+|G(jw)| from the track displacement z_w1 under wheelset 1 (the other
+wheelsets held still) to the velocities of the bodies: bounce and pitch of the
+vehicle body, the front bogie and the rear bogie.  The plant's inputs are
+track velocities (z'_w1 = jw z_w1), so G_{z_w1 -> q'} = jw H_{z'_w1 -> q'}:
+units 1/s for bounce ((m/s)/m) and rad/(s m) for pitch.  The damped mode
+frequencies of :func:`railopt.analysis.modes.modes` are marked.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .common import figure, save, title
+from .results import Design
+
+__all__ = ["gain_responses", "plot_gains", "GAIN_OUTPUTS", "GAIN_BAND"]
+
+GAIN_BAND = (0.1, 30.0)
+#: (row, column) -> output: rows body / front bogie / rear bogie, columns bounce / pitch
+GAIN_OUTPUTS = {(0, 0): "z_v_dot", (0, 1): "beta_v_dot", (1, 0): "z_b1_dot", (1, 1): "beta_b1_dot",
+                (2, 0): "z_b2_dot", (2, 1): "beta_b2_dot"}
+_ROWS = ("vehicle body", "front bogie", "rear bogie")
+
+
+def gain_responses(design: Design, f: np.ndarray):
+    """|G_{z_w1 -> q'}(j 2 pi f)| for every GAIN_OUTPUTS entry, and the closed loop, ``(nf, 6)``."""
+    from ..system import build
+    cl = build(design.values, design.config)
+    outs = list(GAIN_OUTPUTS.values())
+    H = cl.sys.select(inputs=["vw1"], outputs=outs).freqresp(2 * np.pi * f)[0, :, :, 0]
+    return np.abs(1j * 2 * np.pi * f[:, None] * H), cl
+
+
+def plot_gains(design: Design, out_dir: str | Path, stem: str, study_name: str,
+               criterion: str | None = "design point", fmt: str = "png") -> list[str]:
+    """Fig. 3.9: 3 x 2 panels (body, front bogie, rear bogie; bounce, pitch velocity)."""
+    from ..analysis.modes import modes
+    f = np.logspace(np.log10(GAIN_BAND[0]), np.log10(GAIN_BAND[1]), 1500)
+    G, cl = gain_responses(design, f)
+    rows = modes(cl.sys, cl.values)
+    fig, axes = figure(9.0, 3, 2, sharex=True)
+    data = {"f_Hz": f}
+    for j, ((r, c), out) in enumerate(GAIN_OUTPUTS.items()):
+        ax = axes[r, c]
+        unit = "1/s" if c == 0 else "rad/(s m)"
+        col = f"|G z_w1 -> {out}| [{unit.replace('/', '_per_').replace(' ', '').replace('(', '').replace(')', '')}]"
+        data[col] = G[:, j]
+        ax.semilogx(f, G[:, j], color="C0")
+        k = int(np.argmax(G[:, j]))
+        ax.plot(f[k], G[k, j], "v", color="C3", label=f"peak {G[k, j]:.3g} at {f[k]:.2f} Hz")
+        ax.set_title(f"{_ROWS[r]}: {'bounce' if c == 0 else 'pitch'} velocity")
+        ax.set_ylabel(f"gain [{unit}]")
+        ax.set_ylim(bottom=0)
+        for m in rows:
+            ax.axvline(m["damped_freq_hz"], color="0.6", linestyle=":", linewidth=1.0)
+        ax.legend(loc="upper right", fontsize=9)
+    for c in (0, 1):
+        axes[2, c].set_xlabel("frequency [Hz]")
+        axes[2, c].set_xlim(*GAIN_BAND)
+    modes_txt = ", ".join(f"{m['name']} {m['damped_freq_hz']:.2f} Hz" for m in rows)
+    fig.suptitle(title(study_name, "gain from the leading-wheelset track displacement to body velocities",
+                       criterion) + (f"\ndotted: damped modes — {modes_txt}" if modes_txt else ""))
+    return save(fig, pd.DataFrame(data), out_dir, stem, fmt)

@@ -1,0 +1,144 @@
+"""Dynamic stiffness and admittance of the secondary suspension (thesis Fig. 3.6, 6.5).
+
+For a network of admittance Y(s) (force / relative velocity, Section 2.3) the
+dynamic stiffness is K(jw) = jw Y(jw) (force / relative displacement).
+Fig. 6.5 shows, per criterion pick, |K| of the whole passive secondary at one
+bogie (airspring in parallel with the layout, :func:`railopt.system.secondary_network`)
+and |Y| of the layout device alone.  ``railopt eval --plot`` adds the Bode plot
+(modulus and phase) of the layout admittance.  Plotted units: kN/mm for
+stiffness, kN s/m for admittance, degrees for phase.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..networks import admittance, parse_network
+from ..system import secondary_network
+from ..vehicle import AIRSPRINGS
+from .common import figure, plain_log, save, title
+from .results import Design
+
+__all__ = ["network_response", "airspring_response", "device_response", "plot_stiffness", "plot_admittance_bode",
+           "STIFFNESS_BAND"]
+
+STIFFNESS_BAND = (0.1, 20.0)     # Hz
+KN_PER_MM = 1e6                  # N/m
+KNS_PER_M = 1e3                  # N s/m
+
+
+def network_response(tree, values, f: np.ndarray) -> np.ndarray:
+    """Complex admittance Y(j 2 pi f) (N s/m) of a network tree for a single design, shape ``(nf,)``."""
+    return admittance(tree, values, 2j * np.pi * np.asarray(f, float))[0]
+
+
+def airspring_response(design: Design, f: np.ndarray) -> np.ndarray:
+    """Airspring admittance (Nishimura Eq. 3.71, or the inerter-based model Fig. 3.4)."""
+    return network_response(parse_network(AIRSPRINGS[design.config.airspring]), design.values, f)
+
+
+def device_response(design: Design, f: np.ndarray) -> np.ndarray | None:
+    """Admittance of the layout device alone (Table 5.2); None for S0 (no device)."""
+    net = design.config.layout_network
+    if not net:
+        return None
+    return network_response(parse_network(net), design.values, f)
+
+
+def total_response(design: Design, f: np.ndarray) -> np.ndarray:
+    """Admittance of airspring in parallel with the layout device."""
+    return network_response(secondary_network(design.config), design.values, f)
+
+
+def _freq(band=STIFFNESS_BAND, n: int = 500) -> np.ndarray:
+    return np.logspace(np.log10(band[0]), np.log10(band[1]), n)
+
+
+def plot_stiffness(designs: list[Design], out_dir: str | Path, stem: str, study_name: str,
+                   criterion: str | None = "criteria I–III", fmt: str = "png") -> list[str]:
+    """Fig. 6.5: |K| of airspring + device and |Y| of the device alone, one line per design.
+
+    The airspring alone (S0's secondary) is drawn as the reference in the
+    stiffness panel.  CSV: ``f_Hz``, ``<design> |K| airspring+device [kN_per_mm]``,
+    ``<design> |Y| device [kNs_per_m]``, ``airspring |K| [kN_per_mm]``.
+    """
+    f = _freq()
+    w = 2 * np.pi * f
+    data = {"f_Hz": f}
+    fig, axes = figure(5.0, 1, 2)
+    axK, axY = axes[0]
+    if designs:
+        Ka = np.abs(1j * w * airspring_response(designs[0], f)) / KN_PER_MM
+        data["airspring |K| [kN_per_mm]"] = Ka
+        axK.semilogx(f, Ka, color="0.35", linestyle="--", label="airspring alone (S0)")
+    any_device = False
+    for i, d in enumerate(designs):
+        color = f"C{i}"
+        K = np.abs(1j * w * total_response(d, f)) / KN_PER_MM
+        data[f"{d.label} |K| airspring+device [kN_per_mm]"] = K
+        axK.semilogx(f, K, color=color, label=d.label)
+        Y = device_response(d, f)
+        if Y is not None:
+            any_device = True
+            data[f"{d.label} |Y| device [kNs_per_m]"] = np.abs(Y) / KNS_PER_M
+            axY.loglog(f, np.abs(Y) / KNS_PER_M, color=color, label=d.label)
+    axK.set_xlabel("frequency [Hz]")
+    axK.set_ylabel("dynamic stiffness |K(jω)| = |jω Y| [kN/mm]")
+    axK.set_title("airspring + device (one bogie)")
+    axK.set_ylim(bottom=0)
+    axK.set_xlim(*STIFFNESS_BAND)
+    axY.set_xlabel("frequency [Hz]")
+    axY.set_ylabel("admittance modulus |Y(jω)| [kN s/m]")
+    axY.set_title("device alone")
+    axY.set_xlim(*STIFFNESS_BAND)
+    axY.grid(True, which="minor", alpha=0.12)
+    plain_log(axK, "x")
+    plain_log(axY, "x")
+    if any_device:
+        plain_log(axY, "y")
+    if designs:
+        axK.legend(loc="upper left", fontsize=9)
+    if any_device:
+        axY.legend(loc="best", fontsize=9)
+    else:
+        axY.text(0.5, 0.5, "layout S0: no passive device", transform=axY.transAxes, ha="center", va="center")
+    fig.suptitle(title(study_name, "secondary suspension dynamic stiffness and device admittance", criterion))
+    return save(fig, pd.DataFrame(data), out_dir, stem, fmt)
+
+
+def plot_admittance_bode(design: Design, out_dir: str | Path, stem: str, study_name: str,
+                         criterion: str | None = "design point", fmt: str = "png") -> list[str]:
+    """Bode plot (modulus, phase) of the layout device, the airspring and their parallel sum.
+
+    CSV: ``f_Hz`` and, for each of device/airspring/total, ``|Y| [kNs_per_m]``
+    and ``phase [deg]`` (device columns absent for S0).
+    """
+    f = _freq((0.01, 100.0), 700)
+    curves = [("airspring", airspring_response(design, f), "0.35", "--")]
+    Yd = device_response(design, f)
+    if Yd is not None:
+        net = design.config.layout_network
+        curves.insert(0, (f"device {design.config.layout} ({net})", Yd, "C0", "-"))
+        curves.append(("airspring + device", total_response(design, f), "C3", "-."))
+    data = {"f_Hz": f}
+    fig, axes = figure(6.4, 2, 1, sharex=True)
+    axM, axP = axes[:, 0]
+    for name, Y, color, ls in curves:
+        key = name.split(" (")[0]
+        data[f"{key} |Y| [kNs_per_m]"] = np.abs(Y) / KNS_PER_M
+        data[f"{key} phase [deg]"] = np.degrees(np.angle(Y))
+        axM.loglog(f, np.abs(Y) / KNS_PER_M, color=color, linestyle=ls, label=name)
+        axP.semilogx(f, np.degrees(np.angle(Y)), color=color, linestyle=ls, label=name)
+    axM.set_ylabel("|Y(jω)| [kN s/m]")
+    axM.grid(True, which="minor", alpha=0.12)
+    axM.legend(loc="best", fontsize=9)
+    axP.set_ylabel("phase of Y [deg]")
+    axP.set_xlabel("frequency [Hz]")
+    axP.set_ylim(-95, 95)
+    axP.set_yticks([-90, -45, 0, 45, 90])
+    axP.set_xlim(f[0], f[-1])
+    plain_log(axP, "x")
+    fig.suptitle(title(study_name, "admittance (force / relative velocity) of the secondary", criterion))
+    return save(fig, pd.DataFrame(data), out_dir, stem, fmt)
