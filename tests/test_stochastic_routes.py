@@ -48,6 +48,31 @@ def test_covariance_and_frequency_routes_agree(layout):
         assert cov["J1sup_pct_g"].std() > 1e-4 * cov["J1sup_pct_g"].mean()
 
 
+def test_routes_agree_with_the_inerter_based_airspring():
+    """The same check for the inerter-based airspring (Fig. 3.4), S0 and S2 (two designs each)."""
+    for layout in ("S0", "S2"):
+        v = design_values(layout, 2, seed=200 + int(layout[1]))
+        cfg = Config(layout=layout, airspring="inerter_based")
+        cov = evaluate(v, cfg, method="covariance")
+        frq = evaluate(v, cfg, method="frequency")
+        rel = (frq[ROUTE_COLUMNS] / cov[ROUTE_COLUMNS] - 1.0).abs()
+        assert (rel < 5e-3).all().all(), f"{layout}: max relative discrepancy\n{rel.max()}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("layout", ["S1", "S2", "S3", "S4", "S5", "S6"])
+def test_covariance_and_frequency_routes_agree_many_points(layout):
+    """Heavier variant: 25 points per layout, including the corners of the bounds."""
+    v = design_values(layout, 25, seed=300 + int(layout[1]))
+    for p in LAYOUTS[layout].params:                  # first two designs at the corners
+        v[p.name][0], v[p.name][1] = p.bounds
+    cov = evaluate(v, Config(layout=layout), method="covariance")
+    frq = evaluate(v, Config(layout=layout), method="frequency")
+    assert cov["stable"].all()
+    rel = (frq[ROUTE_COLUMNS] / cov[ROUTE_COLUMNS] - 1.0).abs()
+    assert (rel < 5e-3).all().all(), f"{layout}: max relative discrepancy\n{rel.max()}"
+
+
 # -- closed form for the delayed, low-passed white input ------------------------------------
 TAU = np.array([0.0, 0.02, 0.07, 0.11])
 MIX = np.array([[1.0, 1.0, 1.0, 1.0], [1.0, -1.0, 0.0, 0.0], [0.0, 0.0, 1.0, -1.0], [0.3, 0.0, -2.0, 0.5]])
