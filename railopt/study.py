@@ -180,7 +180,8 @@ def _read_yaml(path: Path) -> dict:
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         raise StudyError(path, "-", f"not valid YAML{where}: {getattr(exc, 'problem', exc)}") from None
     if data is None:
-        raise StudyError(path, "-", "empty study file")
+        raise StudyError(path, "-", "empty study file; expected a mapping of keys (name, vehicle, layout, "
+                         "strategy, free, ...)")
     if not isinstance(data, Mapping):
         raise StudyError(path, "-", "a study file must be a mapping of keys (name, vehicle, layout, ...)")
     return dict(data)
@@ -207,7 +208,9 @@ def _vehicle(file, raw: dict) -> tuple[dict, str, dict]:
     out = {}
     for k in VEHICLE_KEYS:
         if k not in vals:
-            raise StudyError(vpath, k, "missing vehicle value")
+            unit, what = VEHICLE_KEYS[k]
+            raise StudyError(vpath, k, f"missing vehicle value: {what}, a number in {unit} "
+                             f"(set it in {vpath.name} or as vehicle.{k} in the study)")
         out[k] = _num(file, f"vehicle.{k}", vals[k], positive=k not in _ZERO_OK, nonneg=True)
     return out, airspring, {"base": base, "airspring": airspring, **out}
 
@@ -230,7 +233,8 @@ def _custom_specs(file, network) -> tuple[ParamSpec, ...]:
     try:
         tree = parse_network(network)
     except NetworkError as exc:
-        raise StudyError(file, "layout.network", str(exc)) from None
+        raise StudyError(file, "layout.network", f"{exc}; a network joins elements k<i>, c<i>, b<i> with - "
+                         "(series) and | (parallel), e.g. \"k1 - (c1 | b1)\"") from None
     units = {"spring": ("N/m", 1e6, (1e3, 1e8)), "damper": ("N s/m", 3e4, (1e2, 1e6)),
              "inerter": ("kg", 1e3, (10.0, 1e5))}
     specs = []
@@ -273,7 +277,8 @@ def parse_study(data: Mapping, file: str | Path = "<study>") -> Study:
                 raise StudyError(file, "layout.network", f"element name {p.name!r} clashes with a vehicle value")
     else:
         if "network" in lraw:
-            raise StudyError(file, "layout.network", "only a custom layout takes a network")
+            raise StudyError(file, "layout.network", f"only a custom layout takes a network; use layout.type: "
+                             f"custom, or drop the network for {ltype}")
         lspecs = LAYOUTS[ltype].params
     layout = _params(file, "layout", lraw, lspecs, vehicle)
     units.update({p.name: p.unit for p in lspecs})
@@ -309,7 +314,8 @@ def parse_study(data: Mapping, file: str | Path = "<study>") -> Study:
         dt_max=_num(file, "track.gradient.dt_max", graw.get("dt_max", d.dt_max), positive=True),
     )
     if track.t_end <= track.grad_start + track.grad_duration:
-        raise StudyError(file, "track.gradient.t_end", "must be longer than the start plus the transition")
+        raise StudyError(file, "track.gradient.t_end", f"must be longer than start + duration "
+                         f"({track.grad_start + track.grad_duration:g} s), got {track.t_end:g}")
     # values: vehicle, then layout, strategy, actuator (a layout may override a device value, e.g. c_b1)
     values = {**vehicle, **layout, **strategy, **actuator}
     sections = {"vehicle": set(VEHICLE_KEYS), "layout": set(layout), "strategy": set(strategy),
@@ -360,6 +366,9 @@ def parse_study(data: Mapping, file: str | Path = "<study>") -> Study:
     algorithm = oraw.get("algorithm", "ga" if len(objectives) == 1 else "nsga2")
     if algorithm not in ALGORITHMS:
         raise StudyError(file, "optimizer.algorithm", f"unknown algorithm {algorithm!r}; allowed: {', '.join(ALGORITHMS)}")
+    if algorithm == "ga" and len(objectives) > 1:
+        raise StudyError(file, "optimizer.algorithm",
+                         f"ga takes one objective, the study has {len(objectives)}; allowed: nsga2")
     ints = {}
     for key, default, least in (("pop", 40, 4), ("gens", 30, 1)):
         v = oraw.get(key, default)
@@ -489,10 +498,14 @@ def apply_sets(data: dict, sets: list[str], file: str | Path = "<study>") -> dic
             except ValueError:
                 pass
         keys = path.strip().split(".")
+        if keys[0] == "free" and len(keys) >= 3:      # free-parameter paths hold a dot: free.layout.b1.max
+            keys = ["free", f"{keys[1]}.{keys[2]}", *keys[3:]]
         node = data
         for k in keys[:-1]:
             if node.get(k) is None:
                 node[k] = {}
+            if isinstance(node[k], list) and len(node[k]) == 2 and keys[0] == "free":
+                node[k] = {"min": node[k][0], "max": node[k][1]}
             if not isinstance(node[k], dict):
                 raise StudyError(file, path, f"{k!r} is not a section")
             node = node[k]

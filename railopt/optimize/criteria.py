@@ -126,36 +126,52 @@ def pick(front: pd.DataFrame, crit: Criterion, param_columns: Sequence[str], ind
 
 
 def _search_segment(crit: Criterion, xa, xb, ca: float, cb: float, w: float, to_z, from_z, evaluate,
-                    max_eval: int = 12):
-    """Evaluate designs on the segment between two front points until one meets the band.
+                    rounds: int = 3, n_grid: int = 9):
+    """Evaluate designs on the segment between two front points until some meet the band.
 
-    Starts at the linear-interpolation weight ``w`` and continues by regula falsi
-    on the evaluated target index (the segment is in optimiser coordinates).
+    Each round evaluates, in one batched call, ``n_grid`` designs spread over
+    the current bracket (the first round around the linear-interpolation
+    weight ``w``), in optimiser coordinates; among those within the band the
+    one with the smallest minimised index is returned; otherwise the bracket
+    shrinks to the two grid points on either side of the target.
     Returns (index row, parameters, weight, evaluations); the row is None when none meets it.
     """
     if to_z is not None and from_z is not None:
         Za, Zb = to_z(np.vstack([xa, xb]))
-        point = lambda w: from_z(((1 - w) * Za + w * Zb)[None, :])[0]
+        points = lambda ws: from_z((1 - ws)[:, None] * Za + ws[:, None] * Zb)
     else:
-        point = lambda w: (1 - w) * np.asarray(xa, float) + w * np.asarray(xb, float)
-    lo, hi = (0.0, ca), (1.0, cb)
-    for n in range(1, max_eval + 1):
-        x = point(w)
-        t = evaluate(x[None, :]).iloc[0]
-        if not bool(t.get("stable", True)) or not np.isfinite(t[crit.column]):
-            return None, x, w, n
-        v = float(t[crit.column])
-        if crit.within([v])[0]:
-            return t, x, w, n
-        if (v - crit.target) * (lo[1] - crit.target) > 0:
-            lo = (w, v)
+        xa, xb = np.asarray(xa, float), np.asarray(xb, float)
+        points = lambda ws: (1 - ws)[:, None] * xa + ws[:, None] * xb
+    lo, hi = 0.0, 1.0
+    n_eval = 0
+    x = points(np.array([w]))[0]
+    for r in range(rounds):
+        if r == 0:
+            half = min(w - lo, hi - w, 0.25)
+            ws = np.unique(np.concatenate([[w], np.linspace(max(lo, w - half), min(hi, w + half), n_grid - 1)]))
         else:
-            hi = (w, v)
-        if hi[1] == lo[1]:
-            return None, x, w, n
-        w_new = lo[0] + (crit.target - lo[1]) * (hi[0] - lo[0]) / (hi[1] - lo[1])
-        w = w_new if lo[0] < w_new < hi[0] and n % 3 else 0.5 * (lo[0] + hi[0])
-    return None, x, w, max_eval
+            ws = np.linspace(lo, hi, n_grid + 2)[1:-1]
+        X = points(ws)
+        t = evaluate(X).reset_index(drop=True)
+        n_eval += len(ws)
+        stable = t["stable"].to_numpy(bool) if "stable" in t else np.ones(len(t), bool)
+        v = t[crit.column].to_numpy(float)
+        good = stable & np.isfinite(v) & crit.within(v)
+        if good.any():
+            i = np.flatnonzero(good)[np.argmin(t[crit.minimise].to_numpy(float)[good])]
+            return t.iloc[i], X[i], float(ws[i]), n_eval
+        # new bracket: the grid (with the ends) around the target
+        wg = np.concatenate([[lo], ws[stable], [hi]])
+        vg = np.concatenate([[ca if lo == 0.0 else np.nan], v[stable], [cb if hi == 1.0 else np.nan]])
+        side = np.sign(vg - crit.target)
+        change = np.flatnonzero((side[:-1] * side[1:]) < 0)
+        if not change.size:
+            return None, x, w, n_eval
+        j = change[0]
+        lo, hi = float(wg[j]), float(wg[j + 1])
+        ca, cb = vg[j], vg[j + 1]
+        x = X[min(np.searchsorted(ws, lo), len(ws) - 1)]
+    return None, x, w, n_eval
 
 
 def percentages(row: dict, s0_J1sup: float | None, fs0: pd.Series | None) -> dict:

@@ -1,0 +1,2 @@
+# expect: optimizer.gens | whole number >= 1
+optimizer: {gens: many}

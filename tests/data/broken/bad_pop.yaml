@@ -1,0 +1,2 @@
+# expect: optimizer.pop | whole number >= 4
+optimizer: {pop: 2}

@@ -1,0 +1,3 @@
+# expect: optimizer.algorithm | allowed: nsga2
+objectives: [J1sup, J2]
+optimizer: {algorithm: ga}

@@ -1,0 +1,2 @@
+# expect: layout.b1 | must be > 0
+layout: {type: S2, b1: -5}

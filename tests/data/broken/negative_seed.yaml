@@ -1,0 +1,2 @@
+# expect: seed | whole number >= 0
+seed: -4

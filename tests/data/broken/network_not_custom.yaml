@@ -1,0 +1,2 @@
+# expect: layout.network | use layout.type: custom
+layout: {type: S2, network: "k1 - c1"}

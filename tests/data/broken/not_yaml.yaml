@@ -1,0 +1,3 @@
+# expect: - | not valid YAML
+layout: {type: S2
+free: [oops

@@ -1,0 +1,2 @@
+# expect: optimizer.penalty | expected true or false
+optimizer: {penalty: sometimes}

@@ -1,0 +1,3 @@
+# expect: - | must be a mapping of keys
+- layout
+- free

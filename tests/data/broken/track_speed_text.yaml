@@ -1,0 +1,2 @@
+# expect: track.V | expected a number
+track: {V: fast}

@@ -1,0 +1,2 @@
+# expect: actuator.type | allowed: ideal
+actuator: {type: hydraulic}

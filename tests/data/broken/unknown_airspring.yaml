@@ -1,0 +1,2 @@
+# expect: vehicle.airspring | allowed: nishimura
+vehicle: {airspring: rubber}

@@ -1,0 +1,2 @@
+# expect: optimizer.algorithm | allowed: ga, nsga2
+optimizer: {algorithm: cmaes}

@@ -1,0 +1,2 @@
+# expect: kind | allowed: vertical, lateral
+kind: plan

@@ -1,0 +1,2 @@
+# expect: layout.type | allowed: S0, S1
+layout: {type: S9}

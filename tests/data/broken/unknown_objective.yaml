@@ -1,0 +1,3 @@
+# expect: objectives | allowed: J1sup
+layout: {type: S2}
+objectives: [J1sup, J5]

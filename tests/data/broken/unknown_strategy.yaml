@@ -1,0 +1,3 @@
+# expect: strategy.type | allowed: passive
+layout: {type: S4}
+strategy: {type: skyhook_magic}

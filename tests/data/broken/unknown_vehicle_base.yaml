@@ -1,0 +1,2 @@
+# expect: vehicle.base | allowed: 
+vehicle: {base: tram}

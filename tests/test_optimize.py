@@ -1,0 +1,210 @@
+"""railopt run: the pymoo problem, reproducibility, checkpoint/resume, Dask, result files (issue 4)."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from railopt.cli import app
+from railopt.evaluator import evaluate_study
+from railopt.optimize import problem as pb
+from railopt.optimize.runner import KILL_AFTER_ENV, run_study
+from railopt.results import load_checkpoint
+from railopt.study import load_study, with_overrides
+
+ROOT = Path(__file__).resolve().parent.parent
+DATA = ROOT / "tests" / "data"
+
+
+def small_passive(tmp, name="p", pop=8, gens=4, seed=1):
+    return with_overrides(load_study(ROOT / "configs" / "passive_s4.yaml"), pop=pop, gens=gens, seed=seed,
+                          output=str(tmp / name))
+
+
+def small_active(tmp, name="a", **kw):
+    return with_overrides(load_study(DATA / "active_small.yaml"), output=str(tmp / name), **kw)
+
+
+# ----------------------------------------------------------------------------- problem
+
+def test_encode_decode_roundtrip_and_log_space():
+    st = load_study(DATA / "active_small.yaml")
+    lo, hi = st.bounds
+    X = np.array([lo, hi, np.sqrt(lo * hi)])
+    Z = pb.encode(st, X)
+    assert np.allclose(pb.decode(st, Z), X, rtol=1e-12)
+    # all three are log-scaled: the geometric mean sits half-way in decision space
+    assert np.allclose(Z[2], 0.5 * (Z[0] + Z[1]))
+    prob = pb.StudyProblem(st)
+    assert np.allclose(prob.xl, np.log10(lo)) and np.allclose(prob.xu, np.log10(hi))
+
+
+def test_vectorised_problem_equals_row_by_row():
+    st = load_study(DATA / "active_small.yaml")
+    prob = pb.StudyProblem(st, penalty_J1sup=3.0)
+    rng = np.random.default_rng(5)
+    Z = rng.uniform(prob.xl, prob.xu, size=(6, prob.n_var))     # row 3 is an unstable closed loop
+    F, G = prob.evaluate(Z, return_values_of=["F", "G"])
+    for i in range(len(Z)):
+        Fi, Gi = prob.evaluate(Z[i:i + 1], return_values_of=["F", "G"])
+        assert np.array_equal(Fi[0], F[i]) and np.array_equal(Gi[0], G[i])
+    # objectives are the study's columns of the evaluator's table; its unstable rows are infeasible
+    table = evaluate_study(st, pb.decode(st, Z))
+    ok = table["stable"].to_numpy(bool)
+    assert ok.any() and (~ok).any()
+    assert np.allclose(F[ok], table[st.objective_columns].to_numpy()[ok])
+    assert np.all(np.isfinite(F)) and np.all(np.isfinite(G))
+    assert np.all(G[~ok, 0] > 0) and np.all(G[ok, 0] <= 0)
+
+
+def test_unstable_rows_are_constraint_violations_never_nan():
+    table = pd.DataFrame({"J1sup_pct_g": [2.0, np.nan, 3.2], "J3_kN": [5.0, np.nan, 1.0],
+                          "J2_cm": [3.0, np.nan, 2.0], "stable": [True, False, True]})
+    bounds = [pb.Bound("J2_cm", "max", 2.5), pb.Bound("J1sup_pct_g", "max", 3.0)]
+    ok = pb.feasible_rows(table, ["J1sup_pct_g", "J3_kN", "J2_cm"])
+    F = pb.objective_matrix(table, ["J1sup_pct_g", "J3_kN", "J2_cm"], ok)
+    G = pb.constraint_matrix(table, bounds, ok, penalty_last=True)
+    assert np.all(np.isfinite(F)) and np.all(np.isfinite(G))
+    cv = np.maximum(G, 0).sum(axis=1)
+    assert cv[1] > 0 and G[1, 0] == len(bounds) + 1            # unstable
+    assert G[0, 1] > 0 and G[0, 2] <= 0                          # J2 3.0 > 2.5 violated, J1 fine
+    assert G[2, 1] <= 0 and G[2, 2] > 0                          # penalty: 3.2 > 3.0
+    assert cv[1] > cv[0] and cv[1] > cv[2]                       # unstable is worst
+    assert np.all(G[:, 1:] < 1)                                  # bounded violations
+
+
+def test_penalty_excludes_designs_worse_than_the_passive_optimum(tmp_path):
+    # threshold below most of the space: every design on the front must respect it
+    st = with_overrides(load_study(DATA / "active_small.yaml", ["reference.passive_J1sup=2.6"]), output=str(tmp_path),
+                        pop=10, gens=3)
+    res = run_study(st, progress=False)
+    assert len(res.front) > 0
+    assert (res.front["J1sup_pct_g"] <= 2.6 + 1e-12).all()
+    assert res.info["penalty"]["J1sup_passive_pct_g"] == 2.6
+
+
+def test_study_constraints_bound_the_front(tmp_path):
+    st = with_overrides(load_study(DATA / "active_small.yaml", ["constraints.J2.max=3.0"]), output=str(tmp_path),
+                        pop=12, gens=3)
+    assert st.constraints == {"J2_cm": {"max": 3.0}}
+    res = run_study(st, progress=False)
+    assert len(res.front) > 0 and (res.front["J2_cm"] <= 3.0).all()
+
+
+# ----------------------------------------------------------------------------- runs and files
+
+def test_run_writes_all_files_with_units_and_no_nan(tmp_path):
+    st = small_active(tmp_path)
+    res = run_study(st, progress=False)
+    out = Path(st.output)
+    for f in ("front.csv", "criteria.csv", "run.json", "study.resolved.yaml", "history.csv"):
+        assert (out / f).is_file(), f
+    front = pd.read_csv(out / "front.csv")
+    assert list(front.columns[:3]) == ["K_b_Ns_per_m", "K_rho_Ns_per_m", "b1_kg"]
+    for col in ("J1L_pct_g", "J1M_pct_g", "J1T_pct_g", "J1sup_pct_g", "J2_cm", "J3_kN", "J4_W", "Ps_W"):
+        assert col in front
+    assert not front.isna().any().any()
+    # every row is non-dominated in the objectives
+    F = front[st.objective_columns].to_numpy()
+    for i in range(len(F)):
+        dominated = np.all(F <= F[i], axis=1) & np.any(F < F[i], axis=1)
+        assert not dominated.any()
+    info = json.loads((out / "run.json").read_text())
+    for k in ("versions", "seed", "generations", "evaluations", "wall_time_s", "evaluations_per_s"):
+        assert k in info
+    assert info["generations"] == 4 and info["evaluations"] >= 12
+    assert info["versions"]["pymoo"]
+    resolved = yaml.safe_load((out / "study.resolved.yaml").read_text())
+    assert resolved["optimizer"]["pop"] == 12 and resolved["seed"] == 3
+    assert load_study(out / "study.resolved.yaml").free == st.free        # the resolved study loads back
+    assert res.criteria["criterion"].tolist() == ["I", "II", "III"]
+
+
+def test_same_seed_gives_identical_front_and_other_seed_differs(tmp_path):
+    a = run_study(small_passive(tmp_path, "a", pop=6, gens=3, seed=7), progress=False)
+    b = run_study(small_passive(tmp_path, "b", pop=6, gens=3, seed=7), progress=False)
+    c = run_study(small_passive(tmp_path, "c", pop=6, gens=3, seed=8), progress=False)
+    assert (a.out / "front.csv").read_bytes() == (b.out / "front.csv").read_bytes()
+    assert (a.out / "front.csv").read_bytes() != (c.out / "front.csv").read_bytes()
+
+
+@pytest.mark.parametrize("which", ["passive_ga", "active_nsga2"])
+def test_interrupted_and_resumed_equals_uninterrupted(tmp_path, which):
+    make = (lambda n: small_passive(tmp_path, n, pop=8, gens=5)) if which == "passive_ga" else \
+        (lambda n: small_active(tmp_path, n, pop=8, gens=4))
+    full = run_study(make("full"), progress=False)
+    part = run_study(make("part"), progress=False, stop_after=2)
+    assert not part.completed and not (part.out / "front.csv").exists()
+    _, meta = load_checkpoint(part.out / "checkpoint.npz")
+    assert meta["n_gen"] == 2
+    resumed = run_study(make("part"), progress=False, resume=True)
+    assert resumed.info["resumed_from_generation"] == 2
+    assert (full.out / "front.csv").read_bytes() == (resumed.out / "front.csv").read_bytes()
+    h_full = pd.read_csv(full.out / "history.csv").drop(columns="elapsed_s")
+    h_res = pd.read_csv(resumed.out / "history.csv").drop(columns="elapsed_s")
+    pd.testing.assert_frame_equal(h_full, h_res)
+    assert resumed.info["evaluations"] == full.info["evaluations"]
+
+
+def test_resume_refuses_a_changed_study(tmp_path):
+    run_study(small_passive(tmp_path, "x", pop=8, gens=3), progress=False, stop_after=1)
+    r = CliRunner().invoke(app, ["run", str(ROOT / "configs" / "passive_s4.yaml"), "--pop", "10", "--gens", "3",
+                                 "--out", str(tmp_path / "x"), "--resume"])
+    assert r.exit_code == 2
+    assert "--resume" in r.stderr and "different study" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_killed_process_resumes_to_the_uninterrupted_front(tmp_path):
+    """A real SIGKILL after generation 2 (test hook), then ``railopt run --resume`` in a new process."""
+    args = [sys.executable, "-m", "railopt.cli", "run", str(ROOT / "configs" / "passive_s4.yaml"),
+            "--pop", "8", "--gens", "4", "--no-progress"]
+    env = {**os.environ, KILL_AFTER_ENV: "2"}
+    killed = subprocess.run(args + ["--out", str(tmp_path / "k")], env=env, capture_output=True, text=True,
+                            cwd=ROOT, timeout=120)
+    assert killed.returncode == -9
+    assert not (tmp_path / "k" / "front.csv").exists()
+    _, meta = load_checkpoint(tmp_path / "k" / "checkpoint.npz")
+    assert meta["n_gen"] == 2
+    env.pop(KILL_AFTER_ENV)
+    r = subprocess.run(args + ["--out", str(tmp_path / "k"), "--resume"], env=env, capture_output=True, text=True,
+                       cwd=ROOT, timeout=120)
+    assert r.returncode == 0, r.stderr
+    full = run_study(small_passive(tmp_path, "full", pop=8, gens=4), progress=False)
+    assert (tmp_path / "k" / "front.csv").read_bytes() == (full.out / "front.csv").read_bytes()
+
+
+def test_dask_local_cluster_two_workers_gives_the_serial_front(tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    serial = run_study(small_active(tmp_path, "serial", pop=8, gens=2), progress=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            assert len(client.scheduler_info()["workers"]) == 2
+        st = small_active(tmp_path, "dask", pop=8, gens=2, dask=cluster.scheduler_address)
+        res = run_study(st, progress=False)
+    assert res.info["dask"] == cluster.scheduler_address
+    assert (serial.out / "front.csv").read_bytes() == (res.out / "front.csv").read_bytes()
+
+
+def test_cli_run_summary_and_overrides(tmp_path):
+    r = CliRunner().invoke(app, ["run", str(ROOT / "configs" / "passive_s2.yaml"), "--pop", "6", "--gens", "2",
+                                 "--seed", "4", "--out", str(tmp_path / "s2")])
+    assert r.exit_code == 0, r.output
+    assert "passive_s2: 2 generations" in r.stdout and "criterion optimum" in r.stdout
+    info = json.loads((tmp_path / "s2" / "run.json").read_text())
+    assert info["seed"] == 4 and info["pop"] == 6 and info["generations"] == 2
+    bad = CliRunner().invoke(app, ["run", str(ROOT / "configs" / "passive_s2.yaml"), "--pop", "2"])
+    assert bad.exit_code == 2 and "--pop" in bad.stderr and ">= 4" in bad.stderr
+
+
+def test_progress_only_when_asked_or_on_a_terminal(tmp_path, capsys):
+    run_study(small_passive(tmp_path, "q", pop=6, gens=2), progress=None)   # pytest: not a TTY
+    assert "gen 1/2" not in capsys.readouterr().err
+    run_study(small_passive(tmp_path, "v", pop=6, gens=2), progress=True)
+    assert "gen 2/2" in capsys.readouterr().err
