@@ -11,7 +11,7 @@ n_sc: 1.5915e-3   # m/rad     screw pitch (lead 10 mm/rev / 2 pi); sized: 10 kN 
 J_m: 8.0e-4       # kg m^2    rotor (+ coupling, screw) inertia; sized (~3 kW, 16 N m servo motor); reflected inertance J_m/n_sc^2 = 316 kg
 c_m: 2.0e-3       # N m s/rad motor viscous friction; sized (bearings, seals); reflected c_m/n_sc^2 = 790 N s/m
 K_t: 2.5          # N m/A     motor torque constant; sized (high-voltage winding): 10 kN needs 6.4 A
-K_emf: 2.5        # V s/rad   back-emf constant; = K_t in SI units for a PM motor (390 V at 0.25 m/s)
+K_emf: 2.5        # V s/rad   back-emf constant; sized: = K_t in SI units for a PM motor (390 V at 0.25 m/s)
 R_arm: 1.5        # Ohm       armature resistance; sized (R i^2 = 60 W at 10 kN)
 L_arm: 3.0e-3     # H         armature inductance; sized (electrical time constant 2 ms)
 k_c: 2.0e8        # N/m       coupling stiffness, linear equivalent at the nut (k_c n_sc^2 = 507 N m/rad torsional); sized

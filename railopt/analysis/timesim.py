@@ -14,16 +14,27 @@ they are estimated here by simulation:
   discretised exactly (zero-order hold); the nonlinear force is evaluated at
   each step from the state and held over the step.  The piecewise-constant
   white input has the PSD ``q sinc^2(f dt)``: with dt ~ 1.8 ms its loss at
-  20 Hz is 0.4 %, and the bias on J1 is well below the sampling error.
+  20 Hz is 0.4 %, and the bias on J1 is well below the sampling error (the
+  primary-deflection rates, with more high-frequency content, lose ~1 %).
 * **Record length and sampling error**: after a warm-up of ``WARMUP_S``
   seconds the record (``T_sim``, default 120 s) is cut into ``N_BATCH``
   batches; the second moments of each batch give the estimate (their mean) and
   its standard error (batch means, ``std / sqrt(N_BATCH)``).  For J1 = sigma
   the error propagates as ``se_J1 = se_var / (2 J1)``; it is reported in the
-  columns ``J1L_se_pct_g`` … ``J1sup_se_pct_g`` and ``J4_se_W``.  Every design
+  columns ``J1L_se_pct_g`` … ``J1sup_se_pct_g`` and ``J4_se_W``.  Checked on
+  the linear law over 60 seeds (240 s): the standardised error
+  ``(J1_sim - J1_cov) / se`` has a spread of 1.0–1.1 (Student t with 19 degrees
+  of freedom: 1.06) and a mean of -0.2 (J1 about 0.3 % low from the held white
+  input), so the stated error is honest and the bias is below it.  Every design
   of a population sees the same track (common random numbers, seed
   ``sim_seed``), so differences between designs are much more accurate than
   the absolute error.
+* **Control variate** (default of :func:`evaluate_adaptive`): each design is
+  also simulated with kappa = 0 on the same track; the linear loop's moments
+  are known exactly (Lyapunov), so ``exact_lin + mean(nl - lin)`` has a
+  sampling error 5–10 times smaller than the plain estimate (at kappa = 1e6,
+  120 s: se(J1sup) ~ 0.01 %g instead of ~0.07 %g) and the held-input bias
+  cancels to first order.  The reported error is that of this estimate.
 * **Gradient** (Eq. 3.89): the same loop with the piecewise-constant track
   acceleration of :func:`railopt.track.gradient_accel` on a grid refined to
   about ``DT_TARGET``; with kappa = 0 it reproduces :mod:`.gradient` exactly.
@@ -216,7 +227,7 @@ def simulate_inputs(sys: SSBatch, U: np.ndarray, dt: float, outputs: list[str], 
     Cy, Dy = sys.C[:, sel], D[:, sel]
     if nl:
         ncols = sys.output_index(list(NL_SIGNALS))
-        if np.any(D[:, ncols]):
+        if np.abs(D[:, ncols]).max() > 1e-12 * max(np.abs(D).max(), 1.0):      # round-off of connect() is fine
             raise ValueError("simulate_inputs: the nonlinearity's signals must not depend on its inputs directly")
         Cn = sys.C[:, ncols]
     else:
