@@ -27,23 +27,22 @@ test-slow: install
 run: install
 	$(RAILOPT) run configs/modal_s4.yaml
 
-PASSIVE := $(sort $(wildcard configs/passive_s*.yaml))
-FS0 := $(filter-out $(PASSIVE),$(sort $(wildcard configs/*_s0.yaml)))
-ACTIVE := $(filter-out $(PASSIVE) $(FS0),$(sort $(wildcard configs/*_s[0-9].yaml)))
-LATERAL := $(sort $(wildcard configs/lateral_*.yaml))
-
-## make sweep: every shipped study; passive first, then F&S0 of each strategy, then the rest
+## make sweep: every shipped study (configs/*.yaml with free parameters); passive first, then F&S0
+## of each strategy, then the other vertical studies, then lateral, so that references exist
 sweep: install
-	@for f in $(PASSIVE) $(FS0) $(ACTIVE) $(LATERAL); do echo "== $$f"; $(RAILOPT) run $$f || exit 1; done
+	$(RAILOPT) sweep configs
 
-## make sweep-quick: the same order at a reduced population and generation count
+## make sweep-quick: the same order at pop 12, 3 generations, under results/quick (references from there)
 sweep-quick: install
-	@for f in $(PASSIVE) $(FS0) $(ACTIVE) $(LATERAL); do echo "== $$f"; \
-	  $(RAILOPT) run $$f --pop 12 --gens 3 --out results/quick/$$(basename $$f .yaml) || exit 1; done
+	$(RAILOPT) sweep configs --quick --out results/quick
 
-## make baselines: refresh the stored fronts CI compares against
+## make baselines: refresh the stored fronts CI compares against (results/baselines/)
 baselines: install
 	$(BIN)/python -m railopt.optimize.baselines refresh
+
+## make ci-fronts: short fixed-seed runs compared with results/baselines/ (exit 1 on a regression)
+ci-fronts: install
+	$(BIN)/python -m railopt.optimize.baselines check
 
 ## make bench: benchmark scripts that print ratios measured side by side
 bench: install

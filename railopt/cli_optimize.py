@@ -31,9 +31,12 @@ def _open(path: Path, sets):
 
 def _summary(res) -> list[str]:
     info = res.info
-    lines = [f"{res.study.name}: {info['generations']} generations, {info['evaluations']} evaluations in "
-             f"{info['wall_time_s']:.1f} s ({info['evaluations_per_s']} evaluations/s); "
+    lines = [f"{res.study.name}: {info['generations']} generations, {info['evaluations']} evaluations, "
+             f"{info['evaluations_per_s']} evaluations/s, wall {info['wall_time_s']:.1f} s; "
              f"front of {info['front_size']} design(s) in {res.out}"]
+    if info.get("evaluation_failures"):
+        lines.append(f"  warning: {info['evaluation_failures']} evaluation(s) failed and counted as infeasible "
+                     f"(first: {info['first_failure']})")
     if info["penalty"]["J1sup_passive_pct_g"] is not None:
         lines.append(f"  penalty: J1sup <= {info['penalty']['J1sup_passive_pct_g']:.4f} %g "
                      f"({info['penalty']['source']})")
@@ -44,11 +47,11 @@ def _summary(res) -> list[str]:
             parts = [f"J1sup {r['J1sup_pct_g']:.3f} %g", f"J2 {r['J2_cm']:.2f} cm", f"J3 {r['J3_kN']:.2f} kN"]
             pct = r.get("improvement_J1_vs_S0_pct")
             if pct == pct:
-                parts.append(f"J1 {pct:+.1f} % vs S0")
+                parts.append(f"J1 {pct + 0.0:+.1f} % vs S0")
             for key, label in (("change_J3_vs_FS0_pct", "J3"), ("improvement_J1_vs_FS0_pct", "J1")):
                 v = r.get(key)
                 if v == v and v is not None:
-                    parts.append(f"{label} {v:+.1f} % vs F&S0")
+                    parts.append(f"{label} {v + 0.0:+.1f} % vs F&S0")
             lines.append(f"  criterion {r['criterion']}: {', '.join(parts)} ({r['method']})")
         else:
             lines.append(f"  criterion {r['criterion']}: {r['note']}")

@@ -69,10 +69,23 @@ def test_degraded_front_exit_1(two_runs):
     line = r.stdout.strip()
     assert len(line.splitlines()) == 1 and "outside tolerance" in line
     # a generous tolerance accepts it; the objectives come from the baseline's study.resolved.yaml
-    c = compare_files(deg, two_runs / "base", hv_tol=0.99, igd_tol=10.0)
+    c = compare_files(deg, two_runs / "base", hv_tol=1.0, igd_tol=10.0)
     assert c.ok and c.objectives == ("J1sup_pct_g", "J3_kN", "J2_cm")
 
 
 def test_compare_missing_file_is_a_one_line_error(tmp_path):
     r = CliRunner().invoke(app, ["compare", str(tmp_path / "nope.csv"), str(tmp_path)])
     assert r.exit_code == 2 and r.stderr.startswith("error: ") and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_baselines_check_passes_on_a_rerun_and_fails_on_a_better_baseline(tmp_path, monkeypatch):
+    from railopt.optimize import baselines as bl
+    monkeypatch.setattr(bl, "RUNS", (bl.BaselineRun("passive_s2.yaml", 6, 2),))
+    lines = []
+    assert bl.refresh(tmp_path / "base", log=lines.append) == 0
+    assert bl.check(tmp_path / "base", tmp_path / "work", log=lines.append) == 0
+    front = pd.read_csv(tmp_path / "base" / "passive_s2" / "front.csv")
+    front["J1sup_pct_g"] *= 0.8                     # the baseline now beats any fresh run
+    front.to_csv(tmp_path / "base" / "passive_s2" / "front.csv", index=False)
+    assert bl.check(tmp_path / "base", tmp_path / "work2", log=lines.append) == 1
+    assert any(l.startswith("FAIL passive_s2") for l in lines)

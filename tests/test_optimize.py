@@ -196,7 +196,7 @@ def test_cli_run_summary_and_overrides(tmp_path):
     r = CliRunner().invoke(app, ["run", str(ROOT / "configs" / "passive_s2.yaml"), "--pop", "6", "--gens", "2",
                                  "--seed", "4", "--out", str(tmp_path / "s2")])
     assert r.exit_code == 0, r.output
-    assert "passive_s2: 2 generations" in r.stdout and "criterion optimum" in r.stdout
+    assert "passive_s2: 2 generations" in r.stdout and "wall" in r.stdout and "criterion optimum" in r.stdout
     info = json.loads((tmp_path / "s2" / "run.json").read_text())
     assert info["seed"] == 4 and info["pop"] == 6 and info["generations"] == 2
     bad = CliRunner().invoke(app, ["run", str(ROOT / "configs" / "passive_s2.yaml"), "--pop", "2"])
@@ -208,3 +208,26 @@ def test_progress_only_when_asked_or_on_a_terminal(tmp_path, capsys):
     assert "gen 1/2" not in capsys.readouterr().err
     run_study(small_passive(tmp_path, "v", pop=6, gens=2), progress=True)
     assert "gen 2/2" in capsys.readouterr().err
+
+
+def test_failed_evaluations_are_infeasible_rows_not_a_crash(monkeypatch):
+    st = load_study(DATA / "active_small.yaml")
+    real = pb.evaluate_study
+
+    def flaky(study, X):
+        X = np.atleast_2d(X)
+        if np.any(X[:, 0] > 1e5):
+            raise ValueError("model error in this corner")
+        return real(study, X)
+
+    monkeypatch.setattr(pb, "evaluate_study", flaky)
+    lo, hi = st.bounds
+    X = np.array([lo * 2, hi / 2, lo * 3])                     # row 1 has K_b = 5e5 > 1e5
+    table, failed, message = pb.evaluate_chunk(st, X)
+    assert failed == 1 and "model error" in message
+    assert table["stable"].tolist() == [True, False, True]
+    prob = pb.StudyProblem(st)
+    F, G = prob.evaluate(pb.encode(st, X), return_values_of=["F", "G"])
+    assert np.all(np.isfinite(F)) and G[1, 0] > 0 and G[0, 0] <= 0 and prob.failures == 1
+    with pytest.raises(ValueError, match="model error"):
+        pb.evaluate_chunk(st, X[[1]])                           # nothing evaluates: the error is raised

@@ -44,6 +44,8 @@ RUNS: tuple[BaselineRun, ...] = (
     BaselineRun("passive_s4.yaml", 12, 5),
     BaselineRun("modal_s0.yaml", 12, 4),
     BaselineRun("modal_s4.yaml", 16, 4),
+    BaselineRun("local_cf_s4.yaml", 12, 3),
+    BaselineRun("lateral_abs.yaml", 8, 3),
 )
 
 

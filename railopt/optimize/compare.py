@@ -15,6 +15,8 @@ that are not dominated by each other.
 """
 from __future__ import annotations
 
+import json
+
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -61,7 +63,15 @@ def read_front(path: str | Path) -> tuple[pd.DataFrame, Path]:
 
 
 def objectives_of(front_csv: Path, df: pd.DataFrame) -> list[str]:
-    """Objective columns: from ``study.resolved.yaml`` beside the front, else the default triple present."""
+    """Objective columns: from ``run.json`` or ``study.resolved.yaml`` beside the front, else the default triple."""
+    run = front_csv.parent / "run.json"
+    if run.is_file():
+        try:
+            cols = json.loads(run.read_text()).get("objectives") or []
+            if cols and all(c in df for c in cols):
+                return list(cols)
+        except (json.JSONDecodeError, AttributeError):
+            pass
     res = front_csv.parent / "study.resolved.yaml"
     if res.is_file():
         try:

@@ -124,9 +124,33 @@ def constraint_matrix(table: pd.DataFrame, bounds: Sequence[Bound], ok: np.ndarr
     return G
 
 
-def evaluate_chunk(study: Study, X: np.ndarray) -> pd.DataFrame:
-    """One chunk of a population (what a Dask worker runs)."""
-    return evaluate_study(study, X)
+def evaluate_chunk(study: Study, X: np.ndarray) -> tuple[pd.DataFrame, int, str]:
+    """Index table of a population or a chunk of one (what a Dask worker runs), guarded.
+
+    The batched evaluation first; if it raises, row by row, and rows that raise
+    become infeasible (``stable`` False) like an unstable design, as pymoo
+    advises for failed simulations.  Returns (table, failed rows, first error
+    message).  If every row fails, the error is raised.
+    """
+    try:
+        return evaluate_study(study, X), 0, ""
+    except Exception as exc:  # noqa: BLE001 - re-raised below when nothing evaluates
+        first = exc
+    rows, message = [], ""
+    for x in X:
+        try:
+            rows.append(evaluate_study(study, x[None, :]))
+        except Exception as exc:  # noqa: BLE001
+            message = message or f"{type(exc).__name__}: {exc}"
+            rows.append(None)
+    failed = sum(r is None for r in rows)
+    if failed == len(X):
+        raise first
+    template = next(r for r in rows if r is not None)
+    blank = template.iloc[:1].copy()
+    for c in blank.columns:
+        blank[c] = False if c == "stable" else np.nan
+    return pd.concat([r if r is not None else blank for r in rows], ignore_index=True), failed, message
 
 
 class StudyProblem(Problem):
@@ -143,6 +167,8 @@ class StudyProblem(Problem):
         self.limits = bounds_of(study, penalty_J1sup)
         self.client = client
         self.n_evaluated = 0
+        self.failures = 0
+        self.failure_message = ""
         lo, hi = study.bounds
         xl, xu = encode(study, lo[None, :])[0], encode(study, hi[None, :])[0]
         super().__init__(n_var=len(study.free), n_obj=len(self.columns), n_ieq_constr=1 + len(self.limits),
@@ -162,12 +188,23 @@ class StudyProblem(Problem):
         X = decode(self.study, Z)
         self.n_evaluated += len(X)
         if self.client is None or len(X) < 2:
-            return evaluate_study(self.study, X)
+            return self._guarded(X)
         from pymoo.parallelization.dask import DaskParallelization
         n = max(1, min(len(X), len(self.client.scheduler_info().get("workers", {})) or 1))
         chunks = [c for c in np.array_split(X, n) if len(c)]
         parts = DaskParallelization(self.client)(partial(evaluate_chunk, self.study), chunks)
-        return pd.concat(parts, ignore_index=True)
+        for _, failed, message in parts:
+            self._count(failed, message)
+        return pd.concat([p[0] for p in parts], ignore_index=True)
+
+    def _guarded(self, X: np.ndarray) -> pd.DataFrame:
+        table, failed, message = evaluate_chunk(self.study, X)
+        self._count(failed, message)
+        return table
+
+    def _count(self, failed: int, message: str) -> None:
+        self.failures += failed
+        self.failure_message = self.failure_message or message
 
     def _evaluate(self, Z, out, *args, **kwargs):
         out.update(self.outputs(self.table(Z)))

@@ -44,7 +44,7 @@ from .. import results as rs
 from ..evaluator import evaluate_study
 from ..study import Study, StudyError
 from . import criteria as crit
-from .problem import StudyProblem, decode, encode
+from .problem import StudyProblem, decode, encode, evaluate_chunk
 from .references import Reference, fs0_reference, passive_reference, s0_reference
 
 __all__ = ["run_study", "RunResult", "make_algorithm", "front_table", "fingerprint", "Interrupted",
@@ -235,7 +235,7 @@ def criteria_table(study: Study, front: pd.DataFrame, s0: Reference,
     if study.config.strategy == "passive" or len(study.objectives) == 1:
         return crit.passive_optimum_row(front, s0.value, params, index_cols, s0.source), "n/a"
     kw = dict(to_z=lambda X: encode(study, X), from_z=lambda Z: decode(study, Z),
-              evaluate=lambda X: evaluate_study(study, X))
+              evaluate=lambda X: evaluate_chunk(study, X)[0])
     if study.config.layout == "S0":
         own = crit.pick_all(front, s0.value, params, index_cols, fs0_table=None, s0_note=s0.source, **kw)
         table = crit.pick_all(front, s0.value, params, index_cols, fs0_table=own, s0_note=s0.source, **kw)
@@ -290,6 +290,7 @@ def run_study(study: Study, *, resume: bool = False, progress: bool | None = Non
     """
     if not study.free:
         raise StudyError(study.path, "free", "nothing to optimise: declare free parameters with bounds")
+    t_start = time.perf_counter()
     progress = sys.stderr.isatty() if progress is None else progress
     out = Path(study.output)
     out.mkdir(parents=True, exist_ok=True)
@@ -337,7 +338,7 @@ def run_study(study: Study, *, resume: bool = False, progress: bool | None = Non
                              {"interrupted_after_generation": recorder.history[-1]["generation"]}, False)
         if progress:
             sys.stderr.write("\n")
-        wall = recorder.elapsed()
+        opt_time = recorder.elapsed()
         n_eval = int(algorithm.evaluator.n_eval)
         front = front_table(study, problem, algorithm.pop)
         s0 = s0_reference(study) if study.kind == "vertical" else Reference(None, "n/a")
@@ -350,8 +351,10 @@ def run_study(study: Study, *, resume: bool = False, progress: bool | None = Non
             "layout": study.config.layout, "strategy": study.config.strategy, "actuator": study.config.actuator,
             "versions": _versions(), "seed": study.seed, "algorithm": study.optimizer.algorithm,
             "pop": study.optimizer.pop, "generations": int(recorder.history[-1]["generation"]) if recorder.history
-            else 0, "evaluations": n_eval, "wall_time_s": round(wall, 3),
-            "evaluations_per_s": round(n_eval / wall, 2) if wall > 0 else None,
+            else 0, "evaluations": n_eval,
+            "wall_time_s": None, "optimisation_time_s": round(opt_time, 3),
+            "evaluations_per_s": round(n_eval / opt_time, 2) if opt_time > 0 else None,
+            "evaluation_failures": problem.failures, "first_failure": problem.failure_message or None,
             "resumed_from_generation": resumed_from, "objectives": study.objective_columns,
             "front_size": len(front), "dask": study.optimizer.dask if client is not None else None,
             "penalty": {"J1sup_passive_pct_g": penalty.value, "source": penalty.source},
@@ -359,6 +362,8 @@ def run_study(study: Study, *, resume: bool = False, progress: bool | None = Non
             "criteria_met": {str(r["criterion"]): bool(r["met"]) for _, r in criteria.iterrows()},
             "finished": time.strftime("%Y-%m-%dT%H:%M:%S"), "host": platform.node(),
         }
+        # wall time: this call (references, optimisation, front, criteria) plus the earlier sessions of a resumed run
+        info["wall_time_s"] = round(time.perf_counter() - t_start + elapsed0, 3)
         rs.write_json(out / "run.json", info)
         return RunResult(study, out, front, criteria, info, True)
     finally:
