@@ -50,6 +50,9 @@ def register(app) -> None:
             files = plot_results(results_dir, list(compare or []), fmt.value)
         except ResultsError as exc:
             _fail(str(exc))
+        if not files:
+            typer.echo(f"{results_dir}: nothing to draw (a lateral study gets a tuning pattern only, "
+                       "for a front of two or more designs)")
         for f in files:
             typer.echo(f)
 

@@ -149,10 +149,10 @@ def test_psd_csv_integral_reproduces_J1_of_each_design(sky_files, root):
     for pos in "LMT":
         rms = lambda col: np.sqrt(trapz(df[col].to_numpy(), f))
         assert rms(_col(df, "sky_s2 crit. I", f" {pos} ")) == pytest.approx(crit.loc["I", f"J1{pos}_pct_g"], rel=0.01)
-        assert rms(_col(df, "S0 (passive)", f" {pos} ")) == pytest.approx(s0[f"J1{pos}_pct_g"], rel=0.01)
+        assert rms(_col(df, "S0 reference", f" {pos} ")) == pytest.approx(s0[f"J1{pos}_pct_g"], rel=0.01)
         assert rms(_col(df, "F&S0", f" {pos} ")) == pytest.approx(fs0.loc["I", f"J1{pos}_pct_g"], rel=0.01)
     # the units: (%g)^2/Hz, not (m/s^2)^2/Hz (a factor (100/g)^2 ~ 104 would break the check above)
-    assert "pct_g2_per_Hz" in _col(df, "S0 (passive)", " L ")
+    assert "pct_g2_per_Hz" in _col(df, "S0 reference", " L ")
 
 
 def test_unmet_criterion_is_labelled_not_met(sky_files, root):
@@ -189,7 +189,7 @@ def test_power_csv_equals_indices(sky_files, root):
     row = df[(df["criterion"] == "II") & (df["configuration"] == "F&S0 sky_s0")].iloc[0]
     assert row["J4_W"] == pytest.approx(fs0.loc["II", "J4_W"], rel=1e-7)
     s0 = s0_reference(load_results(root / "sky_s2").study)
-    row = df[(df["criterion"] == "I") & (df["configuration"] == "S0")].iloc[0]
+    row = df[(df["criterion"] == "I") & (df["configuration"] == "S0 ref.")].iloc[0]
     assert row["Ps_W"] == pytest.approx(s0["Ps_W"], rel=1e-7) and row["J4_W"] == 0.0
     # a skyhook extracts power: J4 > 0 (Eq. 3.114 sign), passive S0 dissipates: P_s > 0
     assert crit.loc["I", "J4_W"] > 0 and s0["Ps_W"] > 0

@@ -1,7 +1,8 @@
 """Pareto fronts: design trade-off curves (thesis Fig. 6.4) and parameter-tuning patterns (Fig. 6.3).
 
 Trade-off: the (J1sup, J3, J2) front of each study projected on the planes
-J1sup–J3 and J1sup–J2, several studies on the same axes, the criterion picks
+J1sup–J3 and J1sup–J2 (dots; the line joins the points non-dominated in that
+plane), several studies on the same axes, the criterion picks
 marked, and the limits of the criteria drawn: J3 = 10 kN, J2 = 3.5 cm
 (criteria III and II) and J1sup = 0.70 x S0 (criterion I).
 
@@ -44,9 +45,13 @@ def plot_tradeoff(sets: list[tuple[ResultSet, list[Pick]]], s0: dict, out_dir: s
         color = f"C{i % 10}"
         fr = rs.front.sort_values("J1sup_pct_g")
         x = fr["J1sup_pct_g"].to_numpy(float)
-        lab = f"{rs.name} front ({len(fr)} point{'s' if len(fr) != 1 else ''})"
+        lab = f"{rs.label} front ({len(fr)} point{'s' if len(fr) != 1 else ''})"
         for ax, col in axs:
-            ax.plot(x, fr[col].to_numpy(float), "o", color=color, markersize=4, alpha=0.75, label=lab)
+            y = fr[col].to_numpy(float)
+            ax.plot(x, y, "o", color=color, markersize=4, alpha=0.75, label=lab)
+            if len(fr) > 1:
+                k = tradeoff_2d(x, y)
+                ax.plot(x[k], y[k], "-", color=color, linewidth=1.2, alpha=0.8)
         for _, r in fr.iterrows():
             rows.append({"series": rs.name, "kind": "front", "J1sup_pct_g": r["J1sup_pct_g"],
                          "J3_kN": r["J3_kN"], "J2_cm": r["J2_cm"]})
@@ -55,7 +60,7 @@ def plot_tradeoff(sets: list[tuple[ResultSet, list[Pick]]], s0: dict, out_dir: s
             if not all(k in ind for k in ("J1sup_pct_g", "J3_kN", "J2_cm")):
                 continue
             marker = CRITERION_MARKERS.get(p.criterion, "o")
-            plab = f"{rs.name} {p.label}"
+            plab = f"{rs.label} {p.label}"
             for ax, col in axs:
                 ax.plot(ind["J1sup_pct_g"], ind[col], marker, color=color, markersize=14 if marker == "*" else 9,
                         markeredgecolor="k", markeredgewidth=1.2, linestyle="none", label=plab,
@@ -65,7 +70,7 @@ def plot_tradeoff(sets: list[tuple[ResultSet, list[Pick]]], s0: dict, out_dir: s
     # references and limits
     for ax, col in axs:
         ax.plot(s0["J1sup_pct_g"], s0.get(col, 0.0), "X", color="0.25", markersize=9, linestyle="none",
-                label=f"S0 passive (J1sup {s0['J1sup_pct_g']:.2f} %g)")
+                label=f"S0 reference, airspring only (J1sup {s0['J1sup_pct_g']:.2f} %g)")
         ax.axvline(target, color="C2", linestyle=":", linewidth=1.4, label=f"criterion I target {target:.2f} %g")
         if col == "J3_kN":
             ax.axhline(J3_LIMIT_KN, color="C3", linestyle="--", linewidth=1.4, label=f"J3 limit {J3_LIMIT_KN:g} kN")
@@ -83,8 +88,24 @@ def plot_tradeoff(sets: list[tuple[ResultSet, list[Pick]]], s0: dict, out_dir: s
     if not active:
         axs[0][0].set_title("ride quality vs suspension deflection (passive: J3 = 0)")
     _legend_below(fig)
-    fig.suptitle(title(name, "design trade-off curves", "criterion picks I–III marked"))
+    fig.suptitle(title(name, "design trade-off curves",
+                       "criterion picks I–III marked" if active else "passive optima marked"))
     return save(fig, pd.DataFrame(rows), out_dir, stem, fmt)
+
+
+def tradeoff_2d(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Indices of the points non-dominated in (x, y), both minimised, in increasing x: the 2-D trade-off curve.
+
+    A 3-objective front projected on a plane holds points dominated in that
+    plane (better in the third objective); the curve joins only the others.
+    """
+    order = np.lexsort((y, x))
+    keep, best = [], np.inf
+    for i in order:
+        if y[i] < best:
+            keep.append(i)
+            best = y[i]
+    return np.array(keep, dtype=int)
 
 
 def _legend_below(fig) -> None:
@@ -99,18 +120,19 @@ def _legend_below(fig) -> None:
                frameon=False)
 
 
-def plot_tuning(rs: ResultSet, picks: list[Pick], out_dir: str | Path, stem: str, fmt: str = "png") -> list[str]:
-    """Fig. 6.3: each free parameter along the front / its mean, against J1sup.
+def plot_tuning(rs: ResultSet, picks: list[Pick], out_dir: str | Path, stem: str, fmt: str = "png",
+                xcol: str = "J1sup_pct_g") -> list[str]:
+    """Fig. 6.3: each free parameter along the front / its mean, against J1sup (or ``xcol``).
 
-    Returns [] (nothing drawn) when the front has fewer than two points or the
-    study has no free parameter.  CSV: ``J1sup_pct_g``, each parameter column
-    (``b1_kg`` ...) and its normalised value (``b1_kg / mean``).
+    Returns [] (nothing drawn) when the front has fewer than two points, the
+    study has no free parameter or the front has no ``xcol``.  CSV: ``xcol``,
+    each parameter column (``b1_kg`` ...) and its normalised value (``b1_kg / mean``).
     """
-    fr = rs.front.sort_values("J1sup_pct_g")
-    if len(fr) < 2 or not rs.study.free:
+    if len(rs.front) < 2 or not rs.study.free or xcol not in rs.front:
         return []
-    x = fr["J1sup_pct_g"].to_numpy(float)
-    data = {"J1sup_pct_g": x}
+    fr = rs.front.sort_values(xcol)
+    x = fr[xcol].to_numpy(float)
+    data = {xcol: x}
     fig, axes = figure(5.2)
     ax = axes[0, 0]
     spread = 1.0
@@ -121,20 +143,21 @@ def plot_tuning(rs: ResultSet, picks: list[Pick], out_dir: str | Path, stem: str
         spread = max(spread, np.nanmax(norm) / max(np.nanmin(norm), 1e-300))
         data[fp.column] = v
         data[f"{fp.column} / mean"] = norm
-        ax.plot(x, norm, marker=markers[i % len(markers)], markersize=4, linewidth=1.3,
+        ax.plot(x, norm, marker=markers[i % len(markers)], markersize=5, linewidth=0.9, alpha=0.85,
                 label=f"{fp.key} (mean {np.mean(v):.3g} {fp.unit})")
     if spread > 20:
         ax.set_yscale("log")
-    for p in picks:
-        if "J1sup_pct_g" in p.indices:
-            ax.axvline(p.indices["J1sup_pct_g"], color="0.4", linestyle=":", linewidth=1.2)
-            ax.annotate(p.criterion if p.met else f"{p.criterion}?", (p.indices["J1sup_pct_g"], 1.0),
-                        xycoords=("data", "axes fraction"), xytext=(3, -14), textcoords="offset points",
-                        fontsize=10, color="0.3")
+    for n, p in enumerate(sorted((p for p in picks if xcol in p.indices), key=lambda p: p.indices[xcol])):
+        ax.axvline(p.indices[xcol], color="0.4", linestyle=":", linewidth=1.2)
+        ax.annotate(f"crit. {p.criterion}" + ("" if p.met else " (nearest)"), (p.indices[xcol], 1.0),
+                    xycoords=("data", "axes fraction"), xytext=(3, -13 - 13 * (n % 2)), textcoords="offset points",
+                    fontsize=9, color="0.25")
     ax.axhline(1.0, color="0.5", linewidth=0.8)
-    ax.set_xlabel("J1sup worst body acceleration [%g]")
+    ax.set_xlabel("J1sup worst body acceleration [%g]" if xcol == "J1sup_pct_g" else xcol)
     ax.set_ylabel("parameter / its mean along the front [-]")
-    fig.legend(*ax.get_legend_handles_labels(), loc="outside right upper", fontsize=9)
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(4, len(labels)), fontsize=9, frameon=False)
     fig.suptitle(title(rs.name, "parameter tuning pattern along the front",
-                       "dotted lines: criterion picks I–III"))
+                       "dotted lines: criterion picks I–III" if picks else None))
+    ax.set_title("each free parameter divided by its mean over the front", fontsize=10, color="0.3")
     return save(fig, pd.DataFrame(data), out_dir, stem, fmt)

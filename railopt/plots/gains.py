@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .common import figure, save, title
+from .common import figure, plain_log, save, title
 from .results import Design
 
 __all__ = ["gain_responses", "plot_gains", "GAIN_OUTPUTS", "GAIN_BAND"]
@@ -49,19 +49,32 @@ def plot_gains(design: Design, out_dir: str | Path, stem: str, study_name: str,
         unit = "1/s" if c == 0 else "rad/(s m)"
         col = f"|G z_w1 -> {out}| [{unit.replace('/', '_per_').replace(' ', '').replace('(', '').replace(')', '')}]"
         data[col] = G[:, j]
-        ax.semilogx(f, G[:, j], color="C0")
-        k = int(np.argmax(G[:, j]))
-        ax.plot(f[k], G[k, j], "v", color="C3", label=f"peak {G[k, j]:.3g} at {f[k]:.2f} Hz")
+        zero = G[:, j].max() < 1e-9 * G.max()
+        ax.semilogx(f, np.zeros_like(f) if zero else G[:, j], color="C0")
+        if zero:
+            # rounding noise only: the secondary transmits no bogie pitch moment (thesis 3.5)
+            ax.text(0.5, 0.5, "zero: no pitch moment reaches the rear bogie\n(rounding noise < 1e-9 of the largest gain)",
+                    transform=ax.transAxes, ha="center", va="center", fontsize=10, color="0.3")
+            ax.set_ylim(-0.05, 1)
+        else:
+            k = int(np.argmax(G[:, j]))
+            ax.plot(f[k], G[k, j], "v", color="C3", label=f"peak {G[k, j]:.3g} at {f[k]:.2f} Hz")
+            ax.legend(loc="upper right", fontsize=9)
+            ax.set_ylim(bottom=0)
+        plain_log(ax, "x")
         ax.set_title(f"{_ROWS[r]}: {'bounce' if c == 0 else 'pitch'} velocity")
         ax.set_ylabel(f"gain [{unit}]")
-        ax.set_ylim(bottom=0)
         for m in rows:
-            ax.axvline(m["damped_freq_hz"], color="0.6", linestyle=":", linewidth=1.0)
-        ax.legend(loc="upper right", fontsize=9)
+            if GAIN_BAND[0] <= m["damped_freq_hz"] <= GAIN_BAND[1]:
+                ax.axvline(m["damped_freq_hz"], color="0.6", linestyle=":", linewidth=1.0)
     for c in (0, 1):
         axes[2, c].set_xlabel("frequency [Hz]")
         axes[2, c].set_xlim(*GAIN_BAND)
-    modes_txt = ", ".join(f"{m['name']} {m['damped_freq_hz']:.2f} Hz" for m in rows)
+    import textwrap
+    modes_txt = ", ".join(f"{m['name']} {m['damped_freq_hz']:.2f} Hz (ζ {m['damping_ratio']:.2f})" for m in rows)
     fig.suptitle(title(study_name, "gain from the leading-wheelset track displacement to body velocities",
-                       criterion) + (f"\ndotted: damped modes — {modes_txt}" if modes_txt else ""))
+                       criterion))
+    if modes_txt:
+        fig.supxlabel("\n".join(textwrap.wrap("dotted lines: damped modes — " + modes_txt, 170)), fontsize=9,
+                      color="0.3")
     return save(fig, pd.DataFrame(data), out_dir, stem, fmt)

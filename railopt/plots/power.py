@@ -32,7 +32,7 @@ def plot_power(configs: list[tuple[str, dict[str, dict]]], out_dir: str | Path, 
         present = ["optimum"]
     rows = []
     active = any(float(ind.get("J4_W", 0.0)) != 0.0 for _, picks in configs for ind in picks.values())
-    fig, axes = figure(4.8, 1, len(present))
+    fig, axes = figure(5.0, 1, len(present), sharey=True)
     for ax, crit in zip(axes[0], present):
         labels, ps, j4 = [], [], []
         for label, picks in configs:
@@ -53,7 +53,9 @@ def plot_power(configs: list[tuple[str, dict[str, dict]]], out_dir: str | Path, 
         for b in bars:
             ax.bar_label(b, fmt="%.0f", fontsize=9, padding=2)
         ax.set_xlim(-0.7, max(len(labels), 3) - 0.3)
-        ax.set_xticks(x, labels, rotation=30 if len(labels) > 4 else 0, ha="right" if len(labels) > 4 else "center")
+        ticks = [l.replace(" ", "\n", 1) for l in labels]
+        ax.set_xticks(x, ticks, rotation=30 if len(labels) > 5 else 0, ha="right" if len(labels) > 5 else "center",
+                      fontsize=9 if len(labels) > 4 else 10)
         ax.axhline(0, color="k", linewidth=0.8)
         ax.set_title(CRITERION_LABELS.get(crit, crit), fontsize=11)
         ax.grid(False, axis="x")

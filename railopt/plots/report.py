@@ -85,6 +85,7 @@ def _criteria_table(rs: ResultSet) -> str:
         cols = [c for c in ("criterion", "met", "method") if c in df] + [c for c in params if c in df] + \
                [c for c in _TABLE_INDICES if c in df] + [c for c in _PCT if c in df] + \
                (["note"] if "note" in df else [])
+        cols = [c for c in cols if df[c].notna().any() and not (df[c].astype(str).str.strip() == "").all()]
         return _table(df[cols].astype(object).where(df[cols].notna(), ""))
     if len(rs.front):
         k = rs.front["J1sup_pct_g"].idxmin() if "J1sup_pct_g" in rs.front else rs.front.index[0]

@@ -103,6 +103,13 @@ class ResultSet:
         return self.study.config.layout if self.study.kind == "vertical" else "-"
 
     @property
+    def label(self) -> str:
+        """Thesis label of the configuration with the study name: ``S2 passive_s2``, ``F&S2 modal_s2``."""
+        lay = self.layout
+        tag = lay if self.strategy == "passive" else f"F&{lay}"
+        return tag if self.name == tag else f"{tag} {self.name}"
+
+    @property
     def param_columns(self) -> list[str]:
         return [fp.column for fp in self.study.free]
 
@@ -272,7 +279,7 @@ def s0_design(study: Study) -> Design:
     values = {k: np.array([float(study.values[k])]) for k in VEHICLE_KEYS}
     config = Config(layout="S0", airspring=study.config.airspring, strategy="passive", actuator="ideal",
                     track=study.config.track)
-    return Design("S0 (passive)", values, config, s0_reference(study), "S0")
+    return Design("S0 reference (airspring only)", values, config, s0_reference(study), "S0")
 
 
 def s0_reference(study: Study) -> dict[str, float]:

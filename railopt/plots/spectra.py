@@ -63,41 +63,49 @@ def plot_psd(designs: list[Design], out_dir: str | Path, stem: str, study_name: 
     notes = list(notes or [])
     f = psd_grid()
     data = {"f_Hz": f}
-    drawn = []
-    for d in designs:
+    drawn = []                        # (design, PSD, style index: its place in ``designs``)
+    for i, d in enumerate(designs):
         if not is_linear(d):
             notes.append(f"{d.label}: nonlinear strategy, PSD not drawn")
             continue
         S = acceleration_psd(d, f)
         for j, (pos, _, _) in enumerate(POSITIONS):
             data[_col(d.label, pos)] = S[:, j]
-        drawn.append((d, S))
-    fig, axes = figure(4.6, 1, 3, sharey=True)
+        drawn.append((d, S, i))
+    fig, axes = figure(5.2, 1, 3, sharey=True)
     inside = (f >= PLOT_BAND[0]) & (f <= PLOT_BAND[1])
     styles = ["-", "--", ":", "-.", (0, (5, 1, 1, 1))]
     colors = ["C0", "0.35", "C3", "C2", "C4", "C1", "C5"]
+    handles = []
     for j, (pos, name, _) in enumerate(POSITIONS):
         ax = axes[0, j]
-        for i, (d, S) in enumerate(drawn):
+        for d, S, i in drawn:
             j1 = np.sqrt(trapz(S[:, j], f))
-            ax.loglog(f[inside], S[inside, j], linestyle=styles[i % len(styles)], color=colors[i % len(colors)],
-                      linewidth=2.2 if i == 0 else 1.5, label=f"{d.label}: J1{pos} {j1:.2f} %g")
+            line, = ax.loglog(f[inside], S[inside, j], linestyle=styles[i % len(styles)],
+                              color=colors[i % len(colors)], linewidth=2.2 if i == 0 else 1.5,
+                              label=f"J1{pos} = {j1:.2f} %g")
+            if j == 0:
+                handles.append((line, d.label))
         ax.set_xlim(*PLOT_BAND)
         plain_log(ax, "x")
-        ax.set_title(f"{name} position (J1{pos})")
+        ax.set_title(f"{name} position")
         ax.set_xlabel("frequency [Hz]")
         if drawn:
-            ax.legend(loc="lower left", fontsize=9, framealpha=0.85)
+            ax.legend(loc="upper right", fontsize=9, framealpha=0.85, title="RMS (whole band)",
+                      title_fontsize=9)
+    if handles or notes:
+        from matplotlib.lines import Line2D
+        extra = [(Line2D([], [], linestyle="none"), f"note: {n}") for n in notes]
+        fig.legend([h for h, _ in handles + extra], [l for _, l in handles + extra], loc="outside lower center",
+                   ncol=min(3, max(1, len(handles))), frameon=False)
     axes[0, 0].set_ylabel("body acceleration PSD [(%g)²/Hz]")
     if drawn:
         # geometric-filter notches go down many decades: show four decades below the highest peak
-        top = max(float(np.max(S[inside])) for _, S in drawn)
+        top = max(float(np.max(S[inside])) for _, S, _ in drawn)
         axes[0, 0].set_ylim(10 ** (np.floor(np.log10(top)) - 4), 10 ** (np.ceil(np.log10(top)) + 0.2))
     if not drawn:
         for ax in axes.flat:
             ax.text(0.5, 0.5, "no linear design to draw", transform=ax.transAxes, ha="center")
     fig.suptitle(title(study_name, "vertical body acceleration PSD, one-sided", criterion))
-    if notes:
-        fig.text(0.01, 0.005, "; ".join(notes), fontsize=9, color="0.3", ha="left", va="bottom")
     df = pd.DataFrame(data)
     return save(fig, df, out_dir, stem, fmt)

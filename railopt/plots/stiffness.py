@@ -52,6 +52,21 @@ def total_response(design: Design, f: np.ndarray) -> np.ndarray:
     return network_response(secondary_network(design.config), design.values, f)
 
 
+_UNITS = {"k": ("N/m", 1.0), "c": ("N s/m", 1.0), "b": ("kg", 1.0)}
+
+
+def device_values(design: Design) -> str:
+    """The layout's element values, e.g. ``k1 2.5e+06 N/m, c1 3e+04 N s/m, b1 2000 kg``."""
+    net = design.config.layout_network
+    if not net:
+        return ""
+    parts = []
+    for name in parse_network(net).names():
+        v = float(np.atleast_1d(design.values[name])[0])
+        parts.append(f"{name} {v:.3g} {_UNITS[name[0]][0]}")
+    return ", ".join(parts)
+
+
 def _freq(band=STIFFNESS_BAND, n: int = 500) -> np.ndarray:
     return np.logspace(np.log10(band[0]), np.log10(band[1]), n)
 
@@ -67,23 +82,24 @@ def plot_stiffness(designs: list[Design], out_dir: str | Path, stem: str, study_
     f = _freq()
     w = 2 * np.pi * f
     data = {"f_Hz": f}
-    fig, axes = figure(5.0, 1, 2)
+    fig, axes = figure(5.6, 1, 2)
     axK, axY = axes[0]
-    if designs:
-        Ka = np.abs(1j * w * airspring_response(designs[0], f)) / KN_PER_MM
-        data["airspring |K| [kN_per_mm]"] = Ka
-        axK.semilogx(f, Ka, color="0.35", linestyle="--", label="airspring alone (S0)")
     any_device = False
     for i, d in enumerate(designs):
         color = f"C{i}"
         K = np.abs(1j * w * total_response(d, f)) / KN_PER_MM
         data[f"{d.label} |K| airspring+device [kN_per_mm]"] = K
-        axK.semilogx(f, K, color=color, label=d.label)
+        label = f"{d.label}: {device_values(d)}" if device_values(d) else d.label
+        axK.semilogx(f, K, color=color, linewidth=1.8, label=label)
         Y = device_response(d, f)
         if Y is not None:
             any_device = True
             data[f"{d.label} |Y| device [kNs_per_m]"] = np.abs(Y) / KNS_PER_M
-            axY.loglog(f, np.abs(Y) / KNS_PER_M, color=color, label=d.label)
+            axY.loglog(f, np.abs(Y) / KNS_PER_M, color=color, linewidth=1.8, label=label)
+    if designs:
+        Ka = np.abs(1j * w * airspring_response(designs[0], f)) / KN_PER_MM
+        data["airspring |K| [kN_per_mm]"] = Ka
+        axK.semilogx(f, Ka, color="k", linestyle="--", linewidth=1.3, zorder=5, label="airspring alone (S0)")
     axK.set_xlabel("frequency [Hz]")
     axK.set_ylabel("dynamic stiffness |K(jω)| = |jω Y| [kN/mm]")
     axK.set_title("airspring + device (one bogie)")
@@ -98,11 +114,11 @@ def plot_stiffness(designs: list[Design], out_dir: str | Path, stem: str, study_
     plain_log(axY, "x")
     if any_device:
         plain_log(axY, "y")
-    if designs:
-        axK.legend(loc="upper left", fontsize=9)
-    if any_device:
-        axY.legend(loc="best", fontsize=9)
-    else:
+    handles, labels = axK.get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, labels, loc="outside lower center", ncol=2 if len(labels) > 2 else len(labels),
+                   fontsize=9, frameon=False)
+    if not any_device:
         axY.text(0.5, 0.5, "layout S0: no passive device", transform=axY.transAxes, ha="center", va="center")
     fig.suptitle(title(study_name, "secondary suspension dynamic stiffness and device admittance", criterion))
     return save(fig, pd.DataFrame(data), out_dir, stem, fmt)
@@ -120,7 +136,7 @@ def plot_admittance_bode(design: Design, out_dir: str | Path, stem: str, study_n
     Yd = device_response(design, f)
     if Yd is not None:
         net = design.config.layout_network
-        curves.insert(0, (f"device {design.config.layout} ({net})", Yd, "C0", "-"))
+        curves.insert(0, (f"device {design.config.layout} ({net}: {device_values(design)})", Yd, "C0", "-"))
         curves.append(("airspring + device", total_response(design, f), "C3", "-."))
     data = {"f_Hz": f}
     fig, axes = figure(6.4, 2, 1, sharex=True)

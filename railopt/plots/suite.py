@@ -33,9 +33,7 @@ __all__ = ["plot_results", "plot_design", "plot_modes", "config_label", "power_c
 
 def config_label(rs: ResultSet) -> str:
     """Thesis label of a configuration: S2 (passive) or F&S2 (active), with the study name."""
-    lay = rs.layout
-    tag = lay if rs.strategy == "passive" else f"F&{lay}"
-    return tag if rs.name == tag else f"{tag} {rs.name}"
+    return rs.label
 
 
 def _same(a: ResultSet, b: ResultSet) -> bool:
@@ -44,7 +42,7 @@ def _same(a: ResultSet, b: ResultSet) -> bool:
 
 def power_configs(rs_list: list[ResultSet], s0: dict) -> list[tuple[str, dict]]:
     """Configurations for the power bars: S0 first, then each results set with its picks' indices."""
-    configs = [("S0", {"*": s0})]
+    configs = [("S0 ref.", {"*": s0})]
     for r in rs_list:
         picks = {}
         for p in r.picks():
@@ -60,8 +58,10 @@ MANIFEST = "manifest.json"
 
 
 def _input_stamp(sets: list[ResultSet], fmt: str) -> dict:
-    """What a figure set was drawn from: the result files (size, mtime) of every folder used, and the format."""
-    stamp = {"format": fmt, "inputs": {}}
+    """What a figure set was drawn from: the result files (size, mtime) of every folder used, the format
+    and the plotting code (newest mtime of this package's modules)."""
+    code = max(p.stat().st_mtime_ns for p in Path(__file__).parent.glob("*.py"))
+    stamp = {"format": fmt, "code": code, "inputs": {}}
     for r in sets:
         for name in _INPUTS:
             p = r.path / name
@@ -111,8 +111,8 @@ def plot_results(folder: str | Path, compare: list[str | Path] | None = None, fm
 def _draw(rs: ResultSet, others: list[ResultSet], fs0: ResultSet | None, out: Path, fmt: str) -> list[str]:
     files: list[str] = []
     picks = rs.picks()
-    if rs.study.kind != "vertical":
-        return plot_tuning(rs, picks, out, "tuning", fmt)
+    if rs.study.kind != "vertical":       # lateral studies: the tuning pattern against the first objective
+        return plot_tuning(rs, [], out, "tuning", fmt, xcol=rs.study.objective_columns[0])
     s0 = s0_reference(rs.study)
     is_fs0 = fs0 is not None and _same(fs0, rs)
     # trade-off curves: this front, the compared fronts, then F&S0

@@ -65,7 +65,7 @@ def plot_gradient(design: Design, out_dir: str | Path, stem: str, study_name: st
     axes[1, 0].set_ylabel("secondary force [kN]")
     axes[2, 0].set_ylabel("body acceleration [%g]")
     axes[2, 0].set_xlabel("time [s]")
-    axes[0, 0].set_title("suspension deflections (positive: bogie above its rest position relative to the body)")
+    axes[0, 0].set_title("secondary deflections z_D = z_bogie − z_body above it (positive: compression)")
     axes[1, 0].set_title("forces" + ("" if active else " (passive design: no actuator force)"))
     axes[2, 0].set_title("vertical body accelerations")
     for ax in axes[:, 0]:
