@@ -8,7 +8,7 @@ name: lateral_abs
 kind: lateral
 vehicle: {base: lateral_reference, k_px: 3.646e5}
 layout: {type: none}
-strategy: {type: absolute_stiffness, K_u: 3.5e6}
+strategy: {type: absolute_stiffness, K_u: 3.2e6}   # about the least K_u for zeta_min = 0.05 (railopt.lateral.report)
 actuator: {type: ideal}
 track:
   V: 55

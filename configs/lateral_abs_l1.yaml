@@ -7,8 +7,8 @@
 name: lateral_abs_l1
 kind: lateral
 vehicle: {base: lateral_reference, k_px: 3.646e5}
-layout: {type: L1, k1: 3.646e6, c1: 5.0e4, b1: 2.0e3}
-strategy: {type: absolute_stiffness, K_u: 2.0e6}
+layout: {type: L1, k1: 1.32e7, c1: 1.75e6, b1: 1.68e4}   # least-torque design of railopt.lateral.report
+strategy: {type: absolute_stiffness, K_u: 1.0e4}
 actuator: {type: ideal}
 track:
   V: 55

@@ -7,8 +7,8 @@
 name: lateral_abs_l2
 kind: lateral
 vehicle: {base: lateral_reference, k_px: 3.646e5}
-layout: {type: L2, k1: 3.646e6, c1: 3.0e5, b1: 3.0e4}
-strategy: {type: absolute_stiffness, K_u: 2.0e6}
+layout: {type: L2, k1: 5.89e6, c1: 4.97e5, b1: 9.5e4}   # least-torque design of railopt.lateral.report
+strategy: {type: absolute_stiffness, K_u: 1.6e6}
 actuator: {type: ideal}
 track:
   V: 55

@@ -48,10 +48,11 @@ def test_index_table_over_a_population():
     one = evaluate_study(st, X[1:2]).iloc[0]
     np.testing.assert_allclose(df.iloc[1][INDEX_COLUMNS[:-1]].to_numpy(float), one[INDEX_COLUMNS[:-1]].to_numpy(float),
                                rtol=1e-9)
-    # the design torque is the peak plus three sigma of the worse wheelset, never below either part
-    row = df.iloc[2]
-    assert row["tau_kNm"] >= row["tau_peak_kNm"] + 3 * row["tau_rms_kNm"] - 1e-9 or \
-        row["tau_kNm"] >= max(row["tau_peak_kNm"], 3 * row["tau_rms_kNm"])
+    # the design torque max_i (peak_i + 3 sigma_i) lies between its parts' maxima and their sum
+    for _, row in df[df["stable"]].iterrows():
+        assert max(row["tau_peak_kNm"], 3 * row["tau_rms_kNm"]) <= row["tau_kNm"] + 1e-12
+        assert row["tau_kNm"] <= row["tau_peak_kNm"] + 3 * row["tau_rms_kNm"] + 1e-12
+        assert row["tau_kNm"] > row["tau_peak_kNm"]          # the irregularity adds to the curve
 
 
 def test_passive_study_has_zero_torque_and_set_a_critical_speed_in_range():
