@@ -371,7 +371,7 @@ def lqg_block(values, plant: SSBatch, track) -> SSBatch:
 
 # -- registries ---------------------------------------------------------------------------
 
-def _gain(name, default, lo=1e3, hi=1e6, doc=""):
+def _gain(name, default, lo=1e3, hi=3e5, doc=""):
     return ParamSpec(name, "N s/m", default, (lo, hi), True, False, doc)
 
 

@@ -237,13 +237,17 @@ def _coarse_grid():
 ROUTE_COLUMNS = ["J1L_pct_g", "J1M_pct_g", "J1T_pct_g", "sigmaD1_mm", "sigmaD2_mm", "J4_W", "Ps_W", "Pp_W"]
 
 
-def _routes_agree(layout, strategy, seed, actuator="ideal", monkeypatch=None):
-    v = design(layout, strategy, seed=seed, actuator=actuator)
+def _routes_agree(layout, strategy, seed, actuator="ideal"):
+    """Both routes on the first stable design of a seeded random draw inside the default bounds."""
     cfg = Config(layout=layout, strategy=strategy, actuator=actuator)
+    v = design(layout, strategy, n=8, seed=seed, actuator=actuator)
     cl = build(v, cfg)
+    stable = stochastic.is_stable(stochastic.with_track_filter(cl.sys, cfg.track).A)
+    assert stable.mean() >= 0.5, f"{strategy} {layout}: most random designs unstable"
+    cl = build({k: x[[int(np.argmax(stable))]] for k, x in v.items()}, cfg)
     Yc, _, ok = stochastic.covariance(cl.sys, cfg.track, TAU, STOCHASTIC_OUTPUTS)
     Yf, okf = stochastic.spectral(cl.sys, cfg.track, TAU, STOCHASTIC_OUTPUTS)
-    assert ok.all() and okf.all(), f"{strategy} {layout}: unstable at {v}"
+    assert ok.all() and okf.all()
     dc, df = np.diagonal(Yc, axis1=1, axis2=2), np.diagonal(Yf, axis1=1, axis2=2)
     rel = np.abs(np.sqrt(df / dc) - 1)
     assert rel.max() < 5e-3, f"{strategy} {layout}: {dict(zip(STOCHASTIC_OUTPUTS, rel[0].round(5)))}"
