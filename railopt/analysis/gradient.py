@@ -4,7 +4,10 @@ The track acceleration is piecewise constant (0.4 m/s^2 for 1 s at each
 wheelset, delayed), so the system augmented with the four track-velocity
 integrators is simulated exactly by zero-order-hold discretisation on a grid
 whose step divides the delays (:func:`railopt.track.gradient_grid`).  Peaks are
-refined by a parabola through the largest sample and its neighbours.
+refined by a parabola through the largest sample and its neighbours.  Each
+design is balanced first (exact diagonal similarity, see
+:func:`railopt.analysis.stochastic.balance`), so that badly scaled controller
+states do not spoil the matrix exponential.
 """
 from __future__ import annotations
 
@@ -31,10 +34,14 @@ def discretise(sys: SSBatch, dt: float) -> tuple[np.ndarray, np.ndarray]:
 
 def simulate(sys: SSBatch, track: Track, tau: np.ndarray, outputs: list[str]):
     """Outputs along the gradient, shape ``(P, N, p)``, and the time vector."""
+    from .stochastic import balance
     dt, a = gradient_accel(track, tau)
-    Phi, Gam = discretise(sys, dt)
     sel = sys.select(outputs=outputs)
-    Cx = np.concatenate([sel.C, sel.D], axis=2)       # outputs from [x; v]
+    d = balance(sys.A)                                  # x = D x_b, exact (powers of 2)
+    bal = SSBatch(sys.A * (d[:, None, :] / d[:, :, None]), sys.B / d[:, :, None], sel.C * d[:, None, :],
+                  sel.D, sys.states, sys.inputs, sel.outputs)
+    Phi, Gam = discretise(bal, dt)
+    Cx = np.concatenate([bal.C, bal.D], axis=2)       # outputs from [x; v]
     P, n1 = Phi.shape[0], Phi.shape[1]
     x = np.zeros((P, n1))
     y = np.empty((P, a.shape[0], len(outputs)))

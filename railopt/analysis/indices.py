@@ -11,9 +11,20 @@
   P_p = c_p sum_j E[e'_pj^2], mean power dissipated in the primary.
 
 Internally SI; the table columns carry the edge units (%g, cm, kN, W).
+
+Routes (``method``): ``covariance`` (default) computes the covariances by the
+Lyapunov equation and the gradient peaks by exact zero-order hold, with the
+compiled, population-batched kernels of :mod:`railopt.fast` for populations
+of at least :data:`FAST_MIN_POP` designs (bounce/pitch decoupling where it is
+exact, LAPACK in threads) and the plain reference code below that;
+``reference`` forces the reference code (:mod:`.stochastic`,
+:mod:`.gradient`), ``fast`` the kernels; ``frequency`` integrates the spectra
+instead of solving the Lyapunov equation.  The routes agree to ~1e-10.
+Environment ``RAILOPT_FAST=0`` turns the kernels off.
 """
 from __future__ import annotations
 
+import os
 from typing import Mapping
 
 import numpy as np
@@ -24,7 +35,8 @@ from ..system import ClosedLoop, Config, build
 from ..vehicle import delays
 from . import gradient, stochastic
 
-__all__ = ["G", "INDEX_COLUMNS", "evaluate", "indices_from_closed_loop", "STOCHASTIC_OUTPUTS"]
+__all__ = ["G", "INDEX_COLUMNS", "evaluate", "indices_from_closed_loop", "STOCHASTIC_OUTPUTS", "METHODS",
+           "FAST_MIN_POP", "EVAL_STATS"]
 
 G = 9.81
 INDEX_COLUMNS = ["J1L_pct_g", "J1M_pct_g", "J1T_pct_g", "J1sup_pct_g", "J2_cm", "J3_kN", "J3c_kN", "J3ac_kN",
@@ -33,6 +45,17 @@ INDEX_COLUMNS = ["J1L_pct_g", "J1M_pct_g", "J1T_pct_g", "J1sup_pct_g", "J2_cm", 
 STOCHASTIC_OUTPUTS = ["acc_L", "acc_M", "acc_T", "zD1", "zD2", "zDdot1", "zDdot2", "Fc1", "Fc2", "Fa1", "Fa2",
                       "Fs1", "Fs2", "epdot1", "epdot2", "epdot3", "epdot4"]
 GRADIENT_OUTPUTS = ["zD1", "zD2", "Fc1", "Fc2", "Fa1", "Fa2"]
+METHODS = ("covariance", "reference", "fast", "frequency")
+#: smallest population for which ``covariance`` uses the compiled kernels
+FAST_MIN_POP = 8
+#: designs per thread task in :func:`evaluate` (building and evaluating overlap across threads)
+CHUNK = 128
+#: cumulative wall time and designs spent in :func:`evaluate` (read by ``make bench``)
+EVAL_STATS = {"calls": 0, "designs": 0, "seconds": 0.0}
+
+
+def _fast_enabled() -> bool:
+    return os.environ.get("RAILOPT_FAST", "1") not in ("0", "false", "no", "off")
 
 
 def _tau(cl: ClosedLoop) -> np.ndarray:
@@ -73,21 +96,54 @@ def indices_from_stats(Y: np.ndarray, peak: np.ndarray, c_p: np.ndarray, ok: np.
     return df[INDEX_COLUMNS]
 
 
-def indices_from_closed_loop(cl: ClosedLoop, method: str = "covariance") -> pd.DataFrame:
-    """All indices of a closed-loop population (``method``: covariance or frequency)."""
-    tau = _tau(cl)
+def _reference_stats(cl: ClosedLoop, tau: np.ndarray, method: str):
     track = cl.config.track
-    if method == "covariance":
-        Y, _, ok = stochastic.covariance(cl.sys, track, tau, STOCHASTIC_OUTPUTS)
-    elif method == "frequency":
+    if method == "frequency":
         Y, ok = stochastic.spectral(cl.sys, track, tau, STOCHASTIC_OUTPUTS)
     else:
-        raise ValueError(f"unknown method {method!r}; allowed: covariance, frequency")
+        Y, _, ok = stochastic.covariance(cl.sys, track, tau, STOCHASTIC_OUTPUTS)
     ok = ok & cl.ok
     peak = np.full((cl.sys.size, len(GRADIENT_OUTPUTS)), np.nan)
     if ok.any():
         peak[ok] = gradient.peaks(cl.sys.take(np.flatnonzero(ok)), track, tau, GRADIENT_OUTPUTS)
+    return Y, peak, ok
+
+
+def _fast_stats(cl: ClosedLoop, tau: np.ndarray, threads: int | None = None):
+    """Covariances and peaks by the compiled kernels; designs a LAPACK step failed on go the reference way."""
+    from ..fast import kernels
+    from ..fast.evaluator import fast_stats
+    Y, peak, info = fast_stats(cl.sys, cl.config.track, tau, STOCHASTIC_OUTPUTS, GRADIENT_OUTPUTS,
+                               run=cl.ok, threads=threads)
+    redo = np.flatnonzero(cl.ok & ~np.isin(info, (kernels.OK, kernels.UNSTABLE, kernels.SKIPPED)))
+    if redo.size:
+        sub = ClosedLoop(cl.sys.take(redo), cl.ok[redo], {k: np.asarray(v)[redo] for k, v in cl.values.items()},
+                         cl.config)
+        Y[redo], peak[redo], ok_r = _reference_stats(sub, tau, "covariance")
+        info[redo] = np.where(ok_r, kernels.OK, kernels.UNSTABLE)
+    return Y, peak, cl.ok & (info == kernels.OK)
+
+
+def _use_fast(cl: ClosedLoop, method: str) -> bool:
+    if method == "fast":
+        return True
+    return method == "covariance" and cl.sys.size >= FAST_MIN_POP and _fast_enabled()
+
+
+def indices_from_closed_loop(cl: ClosedLoop, method: str = "covariance", threads: int | None = None) -> pd.DataFrame:
+    """All indices of a closed-loop population (``method``: one of :data:`METHODS`)."""
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; allowed: {', '.join(METHODS)}")
+    tau = _tau(cl)
+    if _use_fast(cl, method):
+        Y, peak, ok = _fast_stats(cl, tau, threads)
+    else:
+        Y, peak, ok = _reference_stats(cl, tau, method)
     return indices_from_stats(Y, peak, cl.values["c_p"], ok)
+
+
+def _chunk_values(values: Mapping[str, np.ndarray], P: int, idx: np.ndarray) -> dict:
+    return {k: (np.asarray(v)[idx] if np.ndim(v) >= 1 and np.shape(v)[0] == P else v) for k, v in values.items()}
 
 
 def evaluate(values: Mapping[str, np.ndarray], config: Config, method: str = "covariance") -> pd.DataFrame:
@@ -95,8 +151,25 @@ def evaluate(values: Mapping[str, np.ndarray], config: Config, method: str = "co
 
     Linear strategies go through the closed-loop batch; a nonlinear strategy
     (``StrategySpec.linear`` False) supplies its own time-domain evaluator.
+    With the compiled route a large population is cut into chunks that are
+    built and evaluated on the worker threads (numpy and the kernels release
+    the GIL), so that building the closed loops runs in parallel too.
     """
+    import time
+    t0 = time.perf_counter()
     spec = STRATEGIES[config.strategy]
     if not spec.linear:
-        return spec.evaluate(values, config)
-    return indices_from_closed_loop(build(values, config), method)
+        out = spec.evaluate(values, config)
+    else:
+        P = max([np.size(v) for v in values.values()] or [1])
+        from ..fast.evaluator import THREADS, pool
+        if method in ("covariance", "fast") and _fast_enabled() and THREADS > 1 and P >= 2 * CHUNK:
+            parts = np.array_split(np.arange(P), max(2, -(-P // CHUNK)))
+            run = lambda idx: indices_from_closed_loop(build(_chunk_values(values, P, idx), config), "fast", threads=1)
+            out = pd.concat(list(pool().map(run, parts)), ignore_index=True)
+        else:
+            out = indices_from_closed_loop(build(values, config), method)
+    EVAL_STATS["calls"] += 1
+    EVAL_STATS["designs"] += len(out)
+    EVAL_STATS["seconds"] += time.perf_counter() - t0
+    return out

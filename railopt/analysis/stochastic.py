@@ -15,6 +15,11 @@ Two independent routes to the same covariances:
 
 Both take a closed loop whose inputs are the track velocities ``vw1..vw4``
 and add the 20 Hz low-pass of each wheelset.
+
+The Lyapunov route first balances each design by an exact diagonal
+similarity (powers of 2, LAPACK ``dgebal``): a controller realised with
+states of very different scale (entries from 1 to 1e7 in one matrix) would
+otherwise cost the Schur step and the matrix exponentials several digits.
 """
 from __future__ import annotations
 
@@ -24,7 +29,7 @@ import scipy.linalg as sla
 from ..linear import SSBatch, connect
 from ..track import Track, lowpass_block, noise_intensity, velocity_psd
 
-__all__ = ["with_track_filter", "covariance", "spectral", "psd", "is_stable", "delay_terms"]
+__all__ = ["with_track_filter", "covariance", "spectral", "psd", "is_stable", "delay_terms", "balance"]
 
 
 def with_track_filter(sys: SSBatch, track: Track) -> SSBatch:
@@ -42,6 +47,15 @@ def is_stable(A: np.ndarray, margin: float = 1e-9) -> np.ndarray:
         ev = np.linalg.eigvals(A[ok])
         out[ok] = np.max(ev.real, axis=1) < -margin
     return out
+
+
+def balance(A: np.ndarray) -> np.ndarray:
+    """Scales ``d`` (P, n), powers of 2, with ``D^-1 A D`` balanced (LAPACK ``dgebal``, no permutation)."""
+    d = np.ones(A.shape[:2])
+    for k in range(A.shape[0]):
+        if A.shape[1] and np.all(np.isfinite(A[k])):
+            _, (d[k], _) = sla.matrix_balance(A[k], permute=False, separate=True)
+    return d
 
 
 def delay_terms(A: np.ndarray, B: np.ndarray, tau: np.ndarray, q: float) -> np.ndarray:
@@ -75,12 +89,16 @@ def covariance(sys: SSBatch, track: Track, tau: np.ndarray, outputs: list[str] |
     ok = is_stable(full.A)
     P, n = full.size, full.nstates
     X = np.full((P, n, n), np.inf)
-    if ok.any():
-        A, B = full.A[ok], full.B[ok]
-        Q = delay_terms(A, B, tau, noise_intensity(track))
-        X[ok] = np.stack([sla.solve_continuous_lyapunov(A[k], -Q[k]) for k in range(A.shape[0])])
     Y = np.full((P, len(full.outputs), len(full.outputs)), np.inf)
-    Y[ok] = full.C[ok] @ X[ok] @ np.swapaxes(full.C[ok], 1, 2)
+    if ok.any():
+        d = balance(full.A[ok])                                   # x = D x_b
+        A = full.A[ok] * (d[:, None, :] / d[:, :, None])
+        B = full.B[ok] / d[:, :, None]
+        C = full.C[ok] * d[:, None, :]
+        Q = delay_terms(A, B, tau, noise_intensity(track))
+        Xb = np.stack([sla.solve_continuous_lyapunov(A[k], -Q[k]) for k in range(A.shape[0])])
+        X[ok] = Xb * (d[:, :, None] * d[:, None, :])
+        Y[ok] = C @ Xb @ np.swapaxes(C, 1, 2)
     return Y, X, ok
 
 

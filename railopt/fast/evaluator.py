@@ -1,0 +1,187 @@
+"""Fast population evaluator: stochastic covariances and gradient peaks of a closed-loop batch.
+
+Same mathematics as the reference route (:func:`railopt.analysis.stochastic.covariance`
+for Eq. 3.99 and :func:`railopt.analysis.gradient.peaks` for Eq. 3.89 on the
+same time grid), organised for speed:
+
+* the bounce/pitch decoupling of a symmetric vehicle (:mod:`.symmetry`),
+  verified design by design, otherwise the full model;
+* the track low-pass treated as a cascade (no Schur step for its states);
+* one matrix exponential per half and design for both the delayed-input terms
+  and the zero-order hold of the gradient;
+* compiled loops over the population (:mod:`.kernels`), in parallel threads,
+  with LAPACK ``dgees``/``dtrsyl`` for the Schur and Sylvester steps;
+* gradient outputs that are identical for the whole population (F_a = F_c
+  for an ideal actuator) or identically zero (passive) computed once or not at
+  all.
+"""
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from ..linear import SSBatch
+from ..track import Track, gradient_accel, noise_intensity
+from . import kernels
+from .symmetry import Basis, find_mirror, identity_basis, mirror_basis, mirror_residual
+
+__all__ = ["fast_stats", "SYMMETRY_TOL", "THREADS", "pool", "last_run"]
+
+#: largest relative asymmetry ``|R A R^T - A| / max|A|`` accepted for the decoupled route
+SYMMETRY_TOL = 1e-12
+MARGIN = 1e-9           # stability margin, as railopt.analysis.stochastic.is_stable
+
+#: worker threads (environment RAILOPT_THREADS, default: the CPUs this process may use)
+THREADS = int(os.environ.get("RAILOPT_THREADS", 0)) or len(os.sched_getaffinity(0))
+_POOL: ThreadPoolExecutor | None = None
+
+#: diagnostics of the last call (designs per route), for tests and the benchmark
+last_run: dict = {}
+
+
+def _rows(sys: SSBatch, outputs: list[str]) -> np.ndarray:
+    """Output rows on ``[x; v]``: ``[C, D]`` of the named outputs, ``(P, p, n + 4)``."""
+    sel = sys.select(outputs=outputs)
+    return np.ascontiguousarray(np.concatenate([sel.C, sel.D], axis=2))
+
+
+def _unique_rows(Cg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct non-zero output rows (over the whole population) and, per output, its row or -1."""
+    keep: list[int] = []
+    where = np.full(Cg.shape[1], -1)
+    for o in range(Cg.shape[1]):
+        if not np.any(Cg[:, o]):
+            continue
+        for u, k in enumerate(keep):
+            if np.array_equal(Cg[:, o], Cg[:, k]):
+                where[o] = u
+                break
+        else:
+            where[o] = len(keep)
+            keep.append(o)
+    return np.asarray(keep, dtype=int), where
+
+
+def pool() -> ThreadPoolExecutor:
+    """The shared worker threads (created on first use)."""
+    global _POOL
+    if _POOL is None:
+        _POOL = ThreadPoolExecutor(max_workers=THREADS, thread_name_prefix="railopt-fast")
+    return _POOL
+
+
+def _parallel(kernel, args, count: int, threads: int, chunk: int = 1):
+    """Run ``kernel(*args, lo, hi)`` over ``range(count)`` in chunks on ``threads`` worker threads."""
+    parts = max(1, min(threads * 4, -(-count // chunk)))
+    bounds = np.linspace(0, count, parts + 1).round().astype(int)
+    spans = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+    if threads <= 1 or len(spans) <= 1:
+        for a, b in spans:
+            kernel(*args, a, b)
+        return
+    for f in [pool().submit(kernel, *args, a, b) for a, b in spans]:
+        f.result()
+
+
+def _half_inputs(basis: Basis, acc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    Ti = basis.input_matrix()
+    me = basis.ieidx.shape[0]
+    acc_t = acc @ Ti
+    return np.ascontiguousarray(acc_t[:, :me]), np.ascontiguousarray(acc_t[:, me:])
+
+
+def _run(A, B, Cs, Cg, basis: Basis, track: Track, tau, dt, acc, ksteps, integral, threads):
+    """Kernels on a compact sub-population with one basis: ``(Y, info, peaks)``."""
+    P = A.shape[0]
+    L = kernels.LANES
+    G = max(1, -(-P // L))
+    ne, no = basis.eidx.shape[0], basis.oidx.shape[0]
+    me, mo = basis.ieidx.shape[0], basis.ioidx.shape[0]
+    pg = Cg.shape[1]
+    Y = np.full((P, Cs.shape[1], Cs.shape[1]), np.inf)
+    info = np.zeros(P, dtype=np.int64)
+    Phi_e = np.zeros((G, ne + me, ne + me, L))
+    Gam_e = np.zeros((G, ne + me, me, L))
+    Cg_e = np.zeros((G, pg, ne + me, L))
+    Phi_o = np.zeros((G, no + mo, no + mo, L))
+    Gam_o = np.zeros((G, no + mo, mo, L))
+    Cg_o = np.zeros((G, pg, no + mo, L))
+    run = np.ones(P, dtype=np.bool_)
+    _parallel(kernels.phase_stochastic,
+              (A, B, Cs, Cg, run, basis.eidx, basis.ew, basis.oidx, basis.ow,
+               basis.ieidx, basis.iew, basis.ioidx, basis.iow,
+               -1.0 / track.eps, noise_intensity(track), dt, ksteps, tau, integral, MARGIN,
+               Y, info, Phi_e, Gam_e, Cg_e, Phi_o, Gam_o, Cg_o), P, threads, chunk=L)
+    peaks = np.zeros((G * L, pg))
+    if pg:
+        acc_e, acc_o = _half_inputs(basis, acc)
+        _parallel(kernels.phase_gradient, (Phi_e, Gam_e, Cg_e, Phi_o, Gam_o, Cg_o, acc_e, acc_o, peaks), G, threads)
+    return Y, info, peaks[:P]
+
+
+def fast_stats(sys: SSBatch, track: Track, tau: np.ndarray, stochastic_outputs: list[str],
+               gradient_outputs: list[str], run: np.ndarray | None = None, decouple: bool = True,
+               threads: int | None = None):
+    """Output covariance ``Y`` (P, ps, ps), gradient peaks (P, pg) and ``info`` per design.
+
+    ``info`` is 0 for a computed design, :data:`kernels.UNSTABLE` for an unstable
+    one, :data:`kernels.SKIPPED` where ``run`` is False and another code where
+    a LAPACK step failed (the caller recomputes those by the reference route).
+    ``Y`` holds ``inf`` and the peaks NaN wherever ``info`` is not 0.
+    ``threads``: worker threads (default :data:`THREADS`; 1 inside a worker).
+    """
+    threads = THREADS if threads is None else threads
+    if tuple(sys.inputs) != ("vw1", "vw2", "vw3", "vw4"):
+        raise ValueError(f"fast_stats: inputs must be vw1..vw4, got {sys.inputs}")
+    P, n = sys.size, sys.nstates
+    run = np.ones(P, dtype=bool) if run is None else np.asarray(run, dtype=bool)
+    tau = np.asarray(tau, dtype=float)
+    dt, acc = gradient_accel(track, tau)
+    ratio = tau / dt
+    integral = bool(np.all(np.abs(ratio - np.round(ratio)) < 1e-9 * np.maximum(1.0, ratio)))
+    ksteps = np.round(ratio).astype(np.int64)
+    Cs = _rows(sys, stochastic_outputs)
+    Cg_all = _rows(sys, gradient_outputs)
+    keep, where = _unique_rows(Cg_all)
+    Cg = np.ascontiguousarray(Cg_all[:, keep])
+    A = np.ascontiguousarray(sys.A, dtype=float)
+    B = np.ascontiguousarray(sys.B, dtype=float)
+    Y = np.full((P, len(stochastic_outputs), len(stochastic_outputs)), np.inf)
+    peaks_u = np.full((P, keep.size), np.nan)
+    info = np.full(P, kernels.SKIPPED, dtype=np.int64)
+    routes = []
+    mirror = find_mirror(sys) if decouple else None
+    if mirror is not None:
+        sym = run & (mirror_residual(sys, mirror) <= SYMMETRY_TOL)
+        routes.append((sym, mirror_basis(mirror)))
+        rest = run & ~sym
+    else:
+        rest = run
+    routes.append((rest, identity_basis(n)))
+    last_run.clear()
+    last_run.update(designs=P, decoupled=int(routes[0][0].sum()) if mirror is not None else 0,
+                    full=int(rest.sum()), n=n,
+                    halves=(routes[0][1].eidx.shape[0], routes[0][1].oidx.shape[0]) if mirror is not None else (n, 0),
+                    gradient_rows=int(keep.size))
+    for mask, basis in routes:
+        idx = np.flatnonzero(mask)
+        if idx.size == 0:
+            continue
+        Ys, infos, pk = _run(np.ascontiguousarray(A[idx]), np.ascontiguousarray(B[idx]),
+                             np.ascontiguousarray(Cs[idx]), np.ascontiguousarray(Cg[idx]),
+                             basis, track, tau, dt, acc, ksteps, integral, threads)
+        Y[idx] = Ys
+        info[idx] = infos
+        good = infos == kernels.OK
+        pk[~good] = np.nan
+        peaks_u[idx] = pk
+    peaks = np.zeros((P, len(gradient_outputs)))
+    for o, u in enumerate(where):
+        if u >= 0:
+            peaks[:, o] = peaks_u[:, u]
+    bad = info != kernels.OK
+    Y[bad] = np.inf
+    peaks[bad] = np.nan
+    return Y, peaks, info

@@ -1,0 +1,515 @@
+"""Compiled kernels of the fast evaluator (numba, parallel over the population).
+
+The closed loop of one design, ``x' = A x + B v`` with ``v`` the track
+velocities at the four wheelsets, is handled in an orthogonal basis that the
+caller chooses (:mod:`railopt.fast.symmetry`): either the bounce/pitch basis,
+in which ``A`` is block diagonal with an even and an odd half (thesis 5.1.1,
+Table 5.1), or the identity (one half holding everything, the other empty).
+Each basis vector has at most two non-zero entries, given as index pairs and
+weights, so the change of basis is done here entry by entry.
+
+For each half ``h`` with ``n`` states and ``m`` track inputs:
+
+* stochastic track (Eq. 3.99): the half filtered by the 20 Hz low-pass,
+  ``A_f = [[A_h, B_h], [0, a I]]``, is block upper triangular (cascade), so its
+  real Schur form follows from that of ``A_h`` alone:
+  ``A_f = diag(U, I) [[T, U^T B_h], [0, a I]] diag(U, I)^T``.  The covariance
+  blocks solve ``A_f,h X_hk + X_hk A_f,k^T + Q_hk = 0`` (Bartels–Stewart with
+  LAPACK ``dtrsyl``); the delayed-input cross terms ``e^{A_f d} b_i`` of
+  Eq. 3.99 are propagated with ``e^{A_f dt}`` when the delays are whole
+  multiples of the gradient step ``dt`` (otherwise one ``expm`` per delay);
+* gradient (Eq. 3.89): exact zero-order hold of ``[x; v]`` driven by the
+  piecewise-constant track acceleration.  One exponential of
+
+      M = [[A_h, B_h, B_h, 0], [0, a I, 0, 0], [0, 0, 0, I], [0, 0, 0, 0]] dt
+
+  gives both ``e^{A_f dt}`` (rows/columns x, f) and the ZOH pair
+  ``Phi, Gamma`` (rows x, v; columns x, v and a), because each of the two
+  sub-systems is closed under M (block-triangular structure).
+
+The gradient recursion runs over groups of ``LANES`` designs with the design
+index innermost, so the small matrix-vector products vectorise across designs.
+The kernels release the GIL and work on a range of designs (or groups), so
+that the caller spreads a population over threads.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .expm import expm
+from .lapack import from_f, schur_f, to_f, trsyl_f
+
+__all__ = ["LANES", "phase_stochastic", "phase_gradient", "refine_peak_1d"]
+
+LANES = 8
+
+#: info codes
+OK, SCHUR_FAILED, SYLVESTER_FAILED, UNSTABLE, SKIPPED, NONFINITE = 0, 1, 2, 3, 4, 5
+
+
+@njit(cache=True, nogil=True)
+def _balance(A, pidx, pw):
+    """Diagonal scaling ``d`` (powers of 2) that balances the rows and columns of ``A``.
+
+    Parlett–Reinsch (as LAPACK ``dgebal``, job 'S'): ``D^-1 A D`` has rows and
+    columns of comparable norm, so the exponential and Schur steps see a well
+    scaled matrix; powers of 2 make the similarity exact in floating point.
+    Basis pairs ``pidx`` (two indices, both weights non-zero) get equal scales,
+    so that a mirror symmetry of ``A`` survives the scaling.
+    """
+    n = A.shape[0]
+    M = np.abs(A)
+    d = np.ones(n)
+    for sweep in range(40):
+        done = True
+        for i in range(n):
+            c = 0.0
+            r = 0.0
+            for j in range(n):
+                if j != i:
+                    c += M[j, i]
+                    r += M[i, j]
+            if c == 0.0 or r == 0.0:
+                continue
+            g = r / 2.0
+            f = 1.0
+            tot = c + r
+            while c < g and f < 1e150:
+                f *= 2.0
+                c *= 4.0
+            g = r * 2.0
+            while c > g and f > 1e-150:
+                f /= 2.0
+                c /= 4.0
+            if (c + r) / f < 0.95 * tot:
+                done = False
+                d[i] *= f
+                for j in range(n):
+                    M[i, j] /= f
+                    M[j, i] *= f
+        if done:
+            break
+    for r in range(pidx.shape[0]):
+        if pw[r, 0] != 0.0 and pw[r, 1] != 0.0 and pidx[r, 0] != pidx[r, 1]:
+            d[pidx[r, 1]] = d[pidx[r, 0]]
+    return d
+
+
+@njit(cache=True, nogil=True)
+def _scaled(Ad, Bd, Csd, Cgd, d):
+    """``D^-1 A D``, ``D^-1 B`` and output rows ``[C D, C_v]`` for the scaling ``d``."""
+    n = Ad.shape[0]
+    As = np.empty_like(Ad)
+    Bs = np.empty_like(Bd)
+    Cs = Csd.copy()
+    Cg = Cgd.copy()
+    for i in range(n):
+        for j in range(n):
+            As[i, j] = Ad[i, j] * (d[j] / d[i])
+        for j in range(Bd.shape[1]):
+            Bs[i, j] = Bd[i, j] / d[i]
+        for o in range(Cs.shape[0]):
+            Cs[o, i] *= d[i]
+        for o in range(Cg.shape[0]):
+            Cg[o, i] *= d[i]
+    return As, Bs, Cs, Cg
+
+
+@njit(cache=True, nogil=True)
+def _transform(M, ridx, rw, cidx, cw):
+    """``T_r^T M T_c`` for sparse bases (each column: two indices and weights)."""
+    nr = ridx.shape[0]
+    nc = cidx.shape[0]
+    out = np.zeros((nr, nc))
+    for r in range(nr):
+        for a in range(2):
+            wa = rw[r, a]
+            if wa == 0.0:
+                continue
+            ia = ridx[r, a]
+            for c in range(nc):
+                acc = 0.0
+                for b in range(2):
+                    wb = cw[c, b]
+                    if wb != 0.0:
+                        acc += wb * M[ia, cidx[c, b]]
+                out[r, c] += wa * acc
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _rows_transform(C, off, sidx, sw, iidx, iw):
+    """``[C_x T_s, C_v T_i]`` for output rows ``C = [C_x, C_v]`` (``C_v`` starts at column ``off``)."""
+    p = C.shape[0]
+    ns = sidx.shape[0]
+    ni = iidx.shape[0]
+    out = np.zeros((p, ns + ni))
+    for o in range(p):
+        for r in range(ns):
+            acc = 0.0
+            for a in range(2):
+                if sw[r, a] != 0.0:
+                    acc += sw[r, a] * C[o, sidx[r, a]]
+            out[o, r] = acc
+        for c in range(ni):
+            acc = 0.0
+            for b in range(2):
+                if iw[c, b] != 0.0:
+                    acc += iw[c, b] * C[o, off + iidx[c, b]]
+            out[o, ns + c] = acc
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _input_weights(iidx, iw, a):
+    """Filter-state coefficients of the four white inputs in one half: ``G[c, j]``."""
+    m = iidx.shape[0]
+    G = np.zeros((m, 4))
+    for c in range(m):
+        for b in range(2):
+            if iw[c, b] != 0.0:
+                G[c, iidx[c, b]] += -a * iw[c, b]
+    return G
+
+
+@njit(cache=True, nogil=True)
+def _schur(Ah):
+    """Real Schur form ``A = U T U^T``; returns ``T, U, max Re(eig), info``."""
+    n = Ah.shape[0]
+    if n == 0:
+        return np.zeros((0, 0)), np.zeros((0, 0)), -np.inf, 0
+    af = to_f(Ah)
+    vsf = np.empty((n, n))
+    wr = np.empty(n)
+    wi = np.empty(n)
+    work = np.empty(12 * n + 64)
+    info = schur_f(af, vsf, wr, wi, work)
+    return from_f(af), from_f(vsf), wr.max(), info
+
+
+@njit(cache=True, nogil=True)
+def _augmented_schur(T, U, Bh, a):
+    """Schur pair of the filtered half ``[[A_h, B_h], [0, a I]]`` from that of ``A_h``."""
+    n = T.shape[0]
+    m = Bh.shape[1]
+    Tf = np.zeros((n + m, n + m))
+    Uf = np.zeros((n + m, n + m))
+    Tf[:n, :n] = T
+    Tf[:n, n:] = U.T @ Bh
+    Uf[:n, :n] = U
+    for c in range(m):
+        Tf[n + c, n + c] = a
+        Uf[n + c, n + c] = 1.0
+    return Tf, Uf
+
+
+@njit(cache=True, nogil=True)
+def _sylvester(Tf1f, Uf1, Tf2f, Uf2, Q):
+    """``X'`` with ``A1 X + X A2^T + Q = 0`` and ``X = Uf1 X' Uf2^T``, ``A_k = Uf_k Tf_k Uf_k^T``.
+
+    ``Tf1f``, ``Tf2f``: the quasi-triangular factors in column-major order.
+    Returns ``(X', info)``.
+    """
+    n1 = Tf1f.shape[0]
+    n2 = Tf2f.shape[0]
+    if n1 == 0 or n2 == 0:
+        return np.zeros((n1, n2)), 0
+    Cp = -(Uf1.T @ Q @ Uf2)
+    cf = to_f(Cp)
+    scale, info = trsyl_f(True, Tf1f, Tf2f, cf)
+    Xp = from_f(cf)
+    if scale != 1.0:
+        Xp = Xp / scale
+    return Xp, info
+
+
+@njit(cache=True, nogil=True)
+def _augmented_m(Ah, Bh, a, dt):
+    """``M dt`` of the module docstring (order x, f, v, a)."""
+    n = Ah.shape[0]
+    m = Bh.shape[1]
+    N = n + 3 * m
+    M = np.zeros((N, N))
+    M[:n, :n] = Ah * dt
+    M[:n, n:n + m] = Bh * dt
+    M[:n, n + m:n + 2 * m] = Bh * dt
+    for c in range(m):
+        M[n + c, n + c] = a * dt
+        M[n + m + c, n + 2 * m + c] = dt
+    return M
+
+
+@njit(cache=True, nogil=True)
+def _split_exp(E, n, m):
+    """``(F, Phi, Gamma)`` from the exponential of :func:`_augmented_m`."""
+    F = np.empty((n + m, n + m))
+    Phi = np.empty((n + m, n + m))
+    Gam = np.empty((n + m, m))
+    xf = np.empty(n + m, dtype=np.int64)
+    xv = np.empty(n + m, dtype=np.int64)
+    for i in range(n):
+        xf[i] = i
+        xv[i] = i
+    for c in range(m):
+        xf[n + c] = n + c
+        xv[n + c] = n + m + c
+    for i in range(n + m):
+        for j in range(n + m):
+            F[i, j] = E[xf[i], xf[j]]
+            Phi[i, j] = E[xv[i], xv[j]]
+        for c in range(m):
+            Gam[i, c] = E[xv[i], n + 2 * m + c]
+    return F, Phi, Gam
+
+
+@njit(cache=True, nogil=True)
+def _delay_vectors(F, Af, bvec, ksteps, tau, integral):
+    """``phi[i, j] = e^{A_f (tau_j - tau_i)} b_i`` for ``i < j`` (zeros elsewhere).
+
+    ``bvec[:, i]`` is input ``i``'s column ``b_i``; with ``integral`` the delays
+    are ``ksteps * dt`` and ``F = e^{A_f dt}`` is applied repeatedly, otherwise
+    one exponential per delay.
+    """
+    nf = F.shape[0]
+    phi = np.zeros((4, 4, nf))
+    if nf == 0:
+        return phi
+    for i in range(3):
+        if integral:
+            kmax = 0
+            for j in range(i + 1, 4):
+                kmax = max(kmax, ksteps[j] - ksteps[i])
+            v = np.ascontiguousarray(bvec[:, i])
+            w = np.empty(nf)
+            for j in range(i + 1, 4):
+                if ksteps[j] == ksteps[i]:
+                    phi[i, j] = v
+            for s in range(1, kmax + 1):
+                for r in range(nf):
+                    acc = 0.0
+                    for c in range(nf):
+                        acc += F[r, c] * v[c]
+                    w[r] = acc
+                v, w = w, v
+                for j in range(i + 1, 4):
+                    if ksteps[j] - ksteps[i] == s:
+                        phi[i, j] = v
+        else:
+            for j in range(i + 1, 4):
+                E = expm(Af * (tau[j] - tau[i]))
+                phi[i, j] = E @ np.ascontiguousarray(bvec[:, i])
+    return phi
+
+
+@njit(cache=True, nogil=True)
+def _q_block(b1, phi1, b2, phi2, q):
+    """Block ``(h, k)`` of the Eq. 3.99 right-hand side in the chosen basis.
+
+    ``q [sum_j b_j b_j^T + sum_{i<j} (phi_ij b_j^T + b_j phi_ij^T)]`` restricted
+    to rows of half ``h`` and columns of half ``k``.
+    """
+    n1 = b1.shape[0]
+    n2 = b2.shape[0]
+    Q = np.zeros((n1, n2))
+    for j in range(4):
+        for r in range(n1):
+            x1 = b1[r, j]
+            for c in range(n2):
+                val = x1 * b2[c, j]
+                for i in range(j):
+                    val += phi1[i, j, r] * b2[c, j] + b1[r, j] * phi2[i, j, c]
+                Q[r, c] += val
+    return q * Q
+
+
+@njit(cache=True, nogil=True)
+def _filtered_a(Ah, Bh, a):
+    n = Ah.shape[0]
+    m = Bh.shape[1]
+    Af = np.zeros((n + m, n + m))
+    Af[:n, :n] = Ah
+    Af[:n, n:] = Bh
+    for c in range(m):
+        Af[n + c, n + c] = a
+    return Af
+
+
+@njit(cache=True, nogil=True)
+def phase_stochastic(A, B, Cs, Cg, run, eidx, ew, oidx, ow, ieidx, iew, ioidx, iow,
+                     a, q, dt, ksteps, tau, integral, margin,
+                     Y, info, Phi_e, Gam_e, Cg_e, Phi_o, Gam_o, Cg_o, lo, hi):
+    """Covariances ``Y`` of the stochastic outputs and the ZOH data of the gradient, designs ``lo:hi``.
+
+    ``Cs``, ``Cg``: output rows on ``[x; v]`` (``n + 4`` columns).  Fills ``Y``
+    (P, ps, ps), ``info`` (0 ok) and the interleaved gradient arrays
+    ``Phi_h`` (G, n_h + m_h, n_h + m_h, LANES), ``Gam_h``, ``Cg_h``.
+    """
+    P = A.shape[0]
+    n = A.shape[1]
+    ne, no = eidx.shape[0], oidx.shape[0]
+    me, mo = ieidx.shape[0], ioidx.shape[0]
+    Ge = _input_weights(ieidx, iew, a)
+    Go = _input_weights(ioidx, iow, a)
+    for d in range(lo, min(hi, P)):
+        if not run[d]:
+            info[d] = SKIPPED
+            continue
+        Ad = A[d]
+        Bd = B[d]
+        finite = True
+        for i in range(n):
+            for j in range(n):
+                if not np.isfinite(Ad[i, j]):
+                    finite = False
+            for j in range(4):
+                if not np.isfinite(Bd[i, j]):
+                    finite = False
+        if not finite:
+            info[d] = NONFINITE
+            continue
+        Ad, Bd, Csd, Cgd = _scaled(Ad, Bd, Cs[d], Cg[d], _balance(Ad, eidx, ew))
+        Ae = _transform(Ad, eidx, ew, eidx, ew)
+        Ao = _transform(Ad, oidx, ow, oidx, ow)
+        Be = _transform(Bd, eidx, ew, ieidx, iew)
+        Bo = _transform(Bd, oidx, ow, ioidx, iow)
+        Te, Ue, re, i1 = _schur(Ae)
+        To, Uo, ro, i2 = _schur(Ao)
+        if i1 != 0 or i2 != 0:
+            info[d] = SCHUR_FAILED
+            continue
+        if max(re, ro) >= -margin:
+            info[d] = UNSTABLE
+            continue
+        Tfe, Ufe = _augmented_schur(Te, Ue, Be, a)
+        Tfo, Ufo = _augmented_schur(To, Uo, Bo, a)
+        # one exponential per half: filtered transition and gradient ZOH
+        Ee = expm(_augmented_m(Ae, Be, a, dt))
+        Fe, Phe, Gae = _split_exp(Ee, ne, me)
+        Fo = np.zeros((no + mo, no + mo))
+        Pho = np.zeros((no + mo, no + mo))
+        Gao = np.zeros((no + mo, mo))
+        if no + mo > 0:
+            Eo = expm(_augmented_m(Ao, Bo, a, dt))
+            Fo, Pho, Gao = _split_exp(Eo, no, mo)
+        # white-input columns b_j in each half (filter coordinates only)
+        be = np.zeros((ne + me, 4))
+        be[ne:, :] = Ge
+        bo = np.zeros((no + mo, 4))
+        bo[no:, :] = Go
+        phe = _delay_vectors(Fe, _filtered_a(Ae, Be, a), be, ksteps, tau, integral)
+        pho = _delay_vectors(Fo, _filtered_a(Ao, Bo, a), bo, ksteps, tau, integral)
+        Tfef = to_f(Tfe)
+        Tfof = to_f(Tfo)
+        Xee, s1 = _sylvester(Tfef, Ufe, Tfef, Ufe, _q_block(be, phe, be, phe, q))
+        Xoo, s2 = _sylvester(Tfof, Ufo, Tfof, Ufo, _q_block(bo, pho, bo, pho, q))
+        Xeo, s3 = _sylvester(Tfef, Ufe, Tfof, Ufo, _q_block(be, phe, bo, pho, q))
+        if s1 != 0 or s2 != 0 or s3 != 0:
+            info[d] = SYLVESTER_FAILED
+            continue
+        # Y = C X C^T with X = Uf X' Uf^T: (C Uf) X' (C Uf)^T
+        Cse = _rows_transform(Csd, n, eidx, ew, ieidx, iew) @ Ufe
+        Z = Cse @ Xee @ Cse.T
+        if no + mo > 0:
+            Cso = _rows_transform(Csd, n, oidx, ow, ioidx, iow) @ Ufo
+            W = Cse @ Xeo @ Cso.T
+            Z += W + W.T + Cso @ Xoo @ Cso.T
+        Y[d] = 0.5 * (Z + Z.T)
+        # gradient data, interleaved (design innermost)
+        g = d // LANES
+        l = d % LANES
+        Cge = _rows_transform(Cgd, n, eidx, ew, ieidx, iew)
+        Cgo = _rows_transform(Cgd, n, oidx, ow, ioidx, iow)
+        Phi_e[g, :, :, l] = Phe
+        Gam_e[g, :, :, l] = Gae
+        Cg_e[g, :, :, l] = Cge
+        Phi_o[g, :, :, l] = Pho
+        Gam_o[g, :, :, l] = Gao
+        Cg_o[g, :, :, l] = Cgo
+        info[d] = OK
+
+
+@njit(cache=True, nogil=True, fastmath=True)
+def _step(Phi, Gam, z, acc, out):
+    """``out = Phi z + Gam acc`` for one group (last axis: the LANES designs)."""
+    n = Phi.shape[0]
+    m = Gam.shape[1]
+    for i in range(n):
+        for l in range(LANES):
+            out[i, l] = 0.0
+        for c in range(m):
+            ac = acc[c]
+            if ac != 0.0:
+                for l in range(LANES):
+                    out[i, l] += Gam[i, c, l] * ac
+        for j in range(n):
+            for l in range(LANES):
+                out[i, l] += Phi[i, j, l] * z[j, l]
+
+
+@njit(cache=True, nogil=True, fastmath=True)
+def _outputs(Cg, z, out, k):
+    """``out[k] += Cg z`` for one group."""
+    p = Cg.shape[0]
+    n = Cg.shape[1]
+    for o in range(p):
+        for j in range(n):
+            for l in range(LANES):
+                out[k, o, l] += Cg[o, j, l] * z[j, l]
+
+
+@njit(cache=True, nogil=True)
+def refine_peak_1d(ay):
+    """Peak of ``ay >= 0`` refined by a parabola (same rule as :func:`railopt.analysis.gradient.refine_peak`)."""
+    N = ay.shape[0]
+    k = 0
+    top = ay[0]
+    for i in range(1, N):
+        if ay[i] > top:
+            top = ay[i]
+            k = i
+    k = min(max(k, 1), N - 2)
+    ym, y0, yp = ay[k - 1], ay[k], ay[k + 1]
+    den = ym - 2 * y0 + yp
+    corr = 0.0
+    if den < 0:
+        corr = -(yp - ym) ** 2 / (8 * den)
+    peak = y0 + max(corr, 0.0)
+    return max(peak, top)
+
+
+@njit(cache=True, nogil=True)
+def phase_gradient(Phi_e, Gam_e, Cg_e, Phi_o, Gam_o, Cg_o, acc_e, acc_o, peaks, lo, hi):
+    """Gradient peaks of every output row, ``peaks`` (G * LANES, p), groups ``lo:hi``, exact ZOH recursion."""
+    G = Phi_e.shape[0]
+    p = Cg_e.shape[1]
+    N = acc_e.shape[0]
+    ne = Phi_e.shape[1]
+    no = Phi_o.shape[1]
+    L = LANES
+    for g in range(lo, min(hi, G)):
+        ze = np.zeros((ne, L))
+        zo = np.zeros((no, L))
+        we = np.empty((ne, L))
+        wo = np.empty((no, L))
+        y = np.zeros((N, p, L))
+        Phe = Phi_e[g]
+        Gae = Gam_e[g]
+        Cge = Cg_e[g]
+        Pho = Phi_o[g]
+        Gao = Gam_o[g]
+        Cgo = Cg_o[g]
+        for k in range(N):
+            _outputs(Cge, ze, y, k)
+            _step(Phe, Gae, ze, acc_e[k], we)
+            ze, we = we, ze
+            if no > 0:
+                _outputs(Cgo, zo, y, k)
+                _step(Pho, Gao, zo, acc_o[k], wo)
+                zo, wo = wo, zo
+        ay = np.empty(N)
+        for o in range(p):
+            for l in range(L):
+                for k in range(N):
+                    ay[k] = abs(y[k, o, l])
+                peaks[g * L + l, o] = refine_peak_1d(ay)
