@@ -132,7 +132,7 @@ class Study:
 def _unit_tag(unit: str) -> str:
     return {"N/m": "N_per_m", "N s/m": "Ns_per_m", "kg": "kg", "Hz": "Hz", "m": "m", "s": "s", "kg m^2": "kgm2",
             "m/s": "m_per_s", "-": "", "N m/rad": "Nm_per_rad", "N m s/rad": "Nms_per_rad"}.get(
-        unit, unit.replace(" ", "").replace("/", "_per_"))
+        unit, unit.replace(" ", "").replace("/", "_per_").replace("^", "").replace("(", "").replace(")", ""))
 
 
 def _num(file, key, value, positive=False, nonneg=False) -> float:
