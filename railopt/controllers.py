@@ -323,8 +323,10 @@ def lqg_block(values, plant: SSBatch, track) -> SSBatch:
     The thesis high-passes every estimated state and then applies K_cz; one
     scalar filter per channel applied after K_cz is the same transfer (the
     filter commutes with a constant gain) with 4 filter states instead of 2n.
-    The integral feedback is not filtered (Fig. 5.9).  Inputs: ``acc_L, acc_M,
-    acc_T, zD1, zD2``; outputs ``Fc1, Fc2``.
+    The integral feedback is not filtered (Fig. 5.9).  The gains are designed
+    for ideal actuators (F_act = F_c, as in the thesis) even when the study
+    adds the electromechanical one.  Inputs: ``acc_L, acc_M, acc_T, zD1, zD2``;
+    outputs ``Fc1, Fc2``.
     """
     P = plant.size
     rho = _arr(values, "rho", P)
