@@ -58,7 +58,8 @@ INDEX_LABELS = [
     ("J3c_kN", "J3c commanded", "kN"), ("J3ac_kN", "J3ac applied", "kN"), ("J4_W", "J4 actuator power", "W"),
     ("Ps_W", "P_s secondary", "W"), ("Pp_W", "P_p primary", "W"), ("sigmaD1_mm", "sigma z_D1", "mm"),
     ("sigmaD2_mm", "sigma z_D2", "mm"), ("peakD1_mm", "gradient peak z_D1", "mm"),
-    ("peakD2_mm", "gradient peak z_D2", "mm"),
+    ("peakD2_mm", "gradient peak z_D2", "mm"), ("J1sup_se_pct_g", "J1sup sampling error", "%g"),
+    ("J4_se_W", "J4 sampling error", "W"),
 ]
 
 
@@ -81,8 +82,10 @@ def eval_cmd(study: StudyArg, set_: SetOpt = None, json_out: JsonOpt = False,
         from .lateral.cli import eval_lateral
         return eval_lateral(st, json_out)
     out = eval_vertical(st, method.value)
+    from .controllers import STRATEGIES
+    route = method.value if STRATEGIES[st.config.strategy].linear else "time-domain simulation"
     out = {"study": st.name, "layout": st.config.layout, "strategy": st.config.strategy,
-           "actuator": st.config.actuator, "method": method.value, **out}
+           "actuator": st.config.actuator, "method": route, **out}
     if plot:
         from .cli_plot import plot_design
         out["plots"] = plot_design(st)
@@ -90,7 +93,7 @@ def eval_cmd(study: StudyArg, set_: SetOpt = None, json_out: JsonOpt = False,
         typer.echo(json.dumps(out, indent=2))
         return
     typer.echo(f"{st.name}: layout {st.config.layout}, strategy {st.config.strategy}, "
-               f"actuator {st.config.actuator} ({method.value})")
+               f"actuator {st.config.actuator} ({route})")
     if not out["stable"]:
         typer.echo("  closed loop UNSTABLE: infeasible design, no indices")
         return

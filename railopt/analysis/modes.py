@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..linear import SSBatch
-from ..vehicle import COORDS
+from ..vehicle import COORDS, MECH_STATES
 
 __all__ = ["modes", "MODE_NAMES"]
 
@@ -25,20 +25,29 @@ def _inertias(values, k: int) -> dict[str, float]:
     return {"z_v": mv, "beta_v": Iv, "z_b1": mb, "beta_b1": Ib, "z_b2": mb, "beta_b2": Ib}
 
 
-def modes(sys: SSBatch, values, k: int = 0) -> list[dict]:
+def modes(sys: SSBatch, values, k: int = 0, mech_share: float = 0.5) -> list[dict]:
     """Modes of design ``k``: name, natural and damped frequency (Hz), damping ratio, energy share.
 
-    Every oscillatory mode with most of its kinetic energy in the bodies is listed,
-    named after its dominant coordinate group; the first mode of each of the four
-    named groups gets the plain name, further ones a number ("bogie bounce 2").
+    A mode belongs to the vehicle when the vehicle states (deflections and
+    velocities) carry at least ``mech_share`` of its participation factors
+    ``|v_ki w_ik|`` (right times left eigenvector: independent of state scaling);
+    filter, network and estimator modes are left out.  A vehicle mode is named
+    after the coordinate group holding most of its kinetic energy; the first mode
+    of each of the four groups gets the plain name, further ones a number
+    ("bogie bounce 2").
     """
     lam, vec = np.linalg.eig(sys.A[k])
+    left = np.linalg.inv(vec)
+    part = np.abs(vec * left.T)
+    mech = [i for i, s in enumerate(sys.states) if s in MECH_STATES]
     vel = [sys.states.index(f"{c}_dot") for c in COORDS]
     inert = _inertias(values, k)
     rows = []
     for i in np.argsort(np.abs(lam)):
         l = lam[i]
         if l.imag <= 1e-9:
+            continue
+        if part[mech, i].sum() < mech_share * part[:, i].sum():
             continue
         v = vec[vel, i]
         energy = np.array([inert[c] * abs(v[j]) ** 2 for j, c in enumerate(COORDS)])
