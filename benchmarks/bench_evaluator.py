@@ -1,0 +1,259 @@
+"""``make bench``: railopt's batched evaluator against a naive per-design route (issue 5).
+
+For 1000 random designs of ``configs/modal_s4.yaml`` and ``configs/local_cf_s2.yaml``
+(all indices: J1L/M/T, J2 with the gradient, J3, J4), measured side by side in
+one run on the same machine:
+
+1. the naive route, written plainly below: per design, build the closed loop,
+   add the track low-pass, ``scipy.linalg.solve_continuous_lyapunov`` with the
+   delay cross terms of Eq. 3.99 from ``scipy.linalg.expm`` (one per wheelset
+   pair) and ``scipy.signal.lsim`` for the gradient (the track velocity is
+   piecewise linear on the grid, so lsim's first-order hold is exact there);
+   each design is balanced first (``scipy.linalg.matrix_balance``, an exact
+   similarity) because the controller realisations mix state scales of 1 and
+   1e7, which otherwise costs the unbalanced solvers up to 1e-3 relative;
+2. railopt's evaluator, :func:`railopt.analysis.indices.evaluate` (what
+   ``railopt run`` calls), best of three repetitions after a warm-up;
+
+and prints designs/s, their ratio, the largest relative difference of every
+index between the two routes, the fraction of the flop-count limit (34 n^3
+per Bartels–Stewart solve at the full state count n, at the dgemm rate this
+machine reaches in the same run), the wall time of a full ``railopt run
+configs/modal_s4.yaml`` at its shipped settings with the share spent outside
+the evaluator, and last a machine-readable line for modal_s4.
+"""
+from __future__ import annotations
+
+import os
+
+# One BLAS thread per caller: SciPy's threaded OpenBLAS makes a 28 x 28 expm about 100 times slower on a
+# loaded 2-core machine (16 ms instead of 0.15 ms); the evaluator runs its own threads over the population.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse
+import threading
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.signal as ssig
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from railopt.analysis import indices  # noqa: E402
+from railopt.analysis.gradient import refine_peak  # noqa: E402
+from railopt.study import load_study  # noqa: E402
+from railopt.system import build  # noqa: E402
+from railopt.track import gradient_accel, noise_intensity  # noqa: E402
+from railopt.vehicle import delays  # noqa: E402
+
+STUDIES = [("modal_s4", "passive_s4"), ("local_cf_s2", "passive_s2")]
+COLUMNS = [c for c in indices.INDEX_COLUMNS if c != "stable"]
+
+
+def random_designs(study, count: int, seed: int) -> np.ndarray:
+    """Designs drawn uniformly (log-uniformly for log parameters) inside the study bounds."""
+    rng = np.random.default_rng(seed)
+    u = rng.random((count, len(study.free)))
+    X = np.empty_like(u)
+    for k, f in enumerate(study.free):
+        X[:, k] = np.exp(np.log(f.lo) + u[:, k] * np.log(f.hi / f.lo)) if f.log else f.lo + u[:, k] * (f.hi - f.lo)
+    return X
+
+
+# ---------------------------------------------------------------------------------------------
+# naive route: one design at a time, plain SciPy
+# ---------------------------------------------------------------------------------------------
+def naive_one(values: dict, config, tau: np.ndarray, t: np.ndarray, vel: np.ndarray):
+    """``(Y, peaks, ok)`` of one design: Lyapunov with expm delay terms, lsim for the gradient."""
+    track = config.track
+    cl = build(values, config)
+    A, B, C, D = cl.sys.A[0], cl.sys.B[0], cl.sys.C[0], cl.sys.D[0]
+    n = A.shape[0]
+    stable = bool(cl.ok[0]) and np.all(np.isfinite(A)) and np.linalg.eigvals(A).real.max() < -1e-9
+    if not stable:
+        return None, None, False
+    s_out = cl.sys.output_index(indices.STOCHASTIC_OUTPUTS)
+    g_out = cl.sys.output_index(indices.GRADIENT_OUTPUTS)
+    # track low-pass in cascade: vw_j' = a vw_j - a w_j, a = -1/eps
+    a = -1.0 / track.eps
+    Af = np.block([[A, B], [np.zeros((4, n)), a * np.eye(4)]])
+    Bf = np.vstack([np.zeros((n, 4)), -a * np.eye(4)])
+    Cf = np.hstack([C[s_out], D[s_out]])
+    _, (sc, _) = sla.matrix_balance(Af, permute=False, separate=True)
+    Ab, Bb, Cb = Af / sc[:, None] * sc[None, :], Bf / sc[:, None], Cf * sc[None, :]
+    Q = Bb @ Bb.T
+    for j in range(4):
+        for i in range(j):
+            cross = np.outer(sla.expm(Ab * (tau[j] - tau[i])) @ Bb[:, i], Bb[:, j])
+            Q += cross + cross.T
+    X = sla.solve_continuous_lyapunov(Ab, -noise_intensity(track) * Q)
+    Y = Cb @ X @ Cb.T
+    # gradient: the closed loop driven by the track velocities (balanced the same way)
+    _, (sg, _) = sla.matrix_balance(A, permute=False, separate=True)
+    _, y, _ = ssig.lsim((A / sg[:, None] * sg[None, :], B / sg[:, None], C[g_out] * sg[None, :], D[g_out]),
+                        vel, t)
+    return Y, refine_peak(y[None])[0], True
+
+
+def naive_route(study, X: np.ndarray):
+    values = study.design_values(X)
+    P = X.shape[0]
+    config = study.config
+    tau = delays(float(np.ravel(values["l_v"])[0]), float(np.ravel(values["l_b"])[0]), config.track.V)
+    dt, acc = gradient_accel(config.track, tau)
+    t = np.arange(acc.shape[0]) * dt
+    vel = np.vstack([np.zeros((1, 4)), np.cumsum(acc[:-1], axis=0) * dt])
+    ps, pg = len(indices.STOCHASTIC_OUTPUTS), len(indices.GRADIENT_OUTPUTS)
+    Y = np.full((P, ps, ps), np.inf)
+    peaks = np.full((P, pg), np.nan)
+    ok = np.zeros(P, dtype=bool)
+    for k in range(P):
+        one = {key: (v[k:k + 1] if np.ndim(v) >= 1 and np.shape(v)[0] == P else v) for key, v in values.items()}
+        Yk, pk, ok[k] = naive_one(one, config, tau, t, vel)
+        if ok[k]:
+            Y[k], peaks[k] = Yk, pk
+    c_p = np.broadcast_to(np.asarray(values["c_p"], dtype=float), (P,))
+    return indices.indices_from_stats(Y, peaks, c_p, ok)
+
+
+# ---------------------------------------------------------------------------------------------
+def rel_diff(a, b) -> dict:
+    """Largest relative difference per index column (rows stable in both); inf if stability differs."""
+    out = {}
+    same = a["stable"].to_numpy() == b["stable"].to_numpy()
+    both = a["stable"].to_numpy() & b["stable"].to_numpy()
+    for c in COLUMNS:
+        x, y = a[c].to_numpy()[both], b[c].to_numpy()[both]
+        den = np.maximum(np.maximum(np.abs(x), np.abs(y)), 1e-300)
+        r = np.where((x == 0) & (y == 0), 0.0, np.abs(x - y) / den)
+        out[c] = float(r.max()) if r.size else 0.0
+    out["stable_mismatch"] = int((~same).sum())
+    return out
+
+
+def dgemm_rate(threads: int, size: int = 1200, reps: int = 3) -> float:
+    """Flop rate of large matrix products, one per thread on ``threads`` threads (the machine's practical peak)."""
+    a = np.random.default_rng(0).random((size, size))
+    a @ a
+    best = np.inf
+    for _ in range(reps):
+        workers = [threading.Thread(target=lambda: a @ a) for _ in range(threads)]
+        t0 = time.perf_counter()
+        for w in workers:
+            w.start()
+        for w in workers:
+            w.join()
+        best = min(best, time.perf_counter() - t0)
+    return threads * 2 * size ** 3 / best
+
+
+def time_fast(study, X, reps: int):
+    values = study.design_values(X)
+    times = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        df = indices.evaluate(values, study.config)
+        times.append(time.perf_counter() - t0)
+    return df, min(times), statistics.median(times)
+
+
+def bench_study(name: str, fallback: str, designs: int, reps: int, seed: int, peak: float) -> dict:
+    path = ROOT / "configs" / f"{name}.yaml"
+    if not path.exists():
+        print(f"{name}: configs/{name}.yaml missing, using {fallback} instead")
+        name, path = fallback, ROOT / "configs" / f"{fallback}.yaml"
+    study = load_study(path)
+    X = random_designs(study, designs, seed)
+    t0 = time.perf_counter()
+    indices.evaluate(study.design_values(X[:64]), study.config)           # warm-up (loads compiled kernels)
+    warm = time.perf_counter() - t0
+    from railopt.fast.evaluator import last_run
+    t0 = time.perf_counter()
+    naive = naive_route(study, X)
+    t_naive = time.perf_counter() - t0
+    fast, t_fast, t_fast_med = time_fast(study, X, reps)
+    diff = rel_diff(fast, naive)
+    cl = build(study.design_values(X[:1]), study.config)
+    n = cl.sys.nstates + 4                                                 # with the track low-pass
+    fast_dps, naive_dps = designs / t_fast, designs / t_naive
+    flop_fraction = fast_dps * 34 * n ** 3 / peak
+    worst = max(v for k, v in diff.items() if k != "stable_mismatch")
+    if diff["stable_mismatch"]:
+        worst = float("inf")
+    print(f"\n{name}: {designs} random designs, n = {n} states (halves {last_run.get('halves')}, "
+          f"{last_run.get('decoupled', 0)} of the warm-up designs decoupled), {int(fast['stable'].sum())} stable")
+    print(f"  naive (per design, SciPy)  : {naive_dps:10.1f} designs/s  ({t_naive:.2f} s)")
+    print(f"  railopt batched evaluator  : {fast_dps:10.1f} designs/s  (best of {reps}: {t_fast:.3f} s, "
+          f"median {t_fast_med:.3f} s; warm-up {warm:.2f} s)")
+    print(f"  ratio fast/naive           : {fast_dps / naive_dps:10.1f}")
+    print(f"  flop-count limit           : {peak / (34 * n ** 3):10.0f} designs/s at 34 n^3 per solve "
+          f"and {peak / 1e9:.1f} GFlop/s dgemm -> fraction {flop_fraction:.4f}")
+    print("  max relative difference per index: " + ", ".join(f"{k} {v:.1e}" for k, v in diff.items()
+                                                            if k != "stable_mismatch")
+          + f"; stability mismatches {diff['stable_mismatch']}")
+    return dict(name=name, ratio=fast_dps / naive_dps, fast=fast_dps, naive=naive_dps, diff=worst,
+                flop_fraction=flop_fraction)
+
+
+def bench_run(name: str = "modal_s4") -> None:
+    """Wall time of ``railopt run`` at the shipped settings and the share outside the evaluator."""
+    path = ROOT / "configs" / f"{name}.yaml"
+    try:
+        from typer.testing import CliRunner
+
+        from railopt.cli import app
+    except ImportError as exc:                                            # pragma: no cover
+        print(f"\nrailopt run: not available ({exc})")
+        return
+    if "run" not in {c.name or c.callback.__name__ for c in app.registered_commands}:
+        print("\nrailopt run: command not available yet")
+        return
+    with tempfile.TemporaryDirectory(prefix="railopt-bench-") as tmp:
+        before = dict(indices.EVAL_STATS)
+        t0 = time.perf_counter()
+        res = CliRunner().invoke(app, ["run", str(path), "--out", str(Path(tmp) / name), "--no-progress"])
+        wall = time.perf_counter() - t0
+    if res.exit_code != 0:
+        print(f"\nrailopt run {path.name}: failed (exit {res.exit_code}): {res.output.strip()[-300:]}")
+        return
+    ev = indices.EVAL_STATS["seconds"] - before["seconds"]
+    nd = indices.EVAL_STATS["designs"] - before["designs"]
+    print(f"\nrailopt run configs/{path.name} (shipped settings): wall {wall:.2f} s, {nd} designs evaluated "
+          f"in {ev:.2f} s ({nd / max(ev, 1e-9):.0f} designs/s inside the evaluator); "
+          f"outside the evaluator (pymoo, criteria, I/O): {wall - ev:.2f} s = {100 * (wall - ev) / wall:.0f} %")
+    for line in res.output.strip().splitlines()[:1]:
+        print(f"  {line}")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--designs", type=int, default=1000)
+    ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--seed", type=int, default=5)
+    ap.add_argument("--no-run", action="store_true", help="skip the railopt run timing")
+    args = ap.parse_args(argv)
+    t_start = time.perf_counter()
+    load = os.getloadavg()
+    from railopt.fast.evaluator import THREADS
+    peak = dgemm_rate(THREADS)
+    print(f"machine: {os.cpu_count()} CPUs, {THREADS} evaluator threads, load average {load[0]:.2f}; "
+          f"dgemm {peak / 1e9:.1f} GFlop/s")
+    results = [bench_study(name, fb, args.designs, args.reps, args.seed, peak) for name, fb in STUDIES]
+    if not args.no_run:
+        bench_run()
+    load = os.getloadavg()
+    print(f"\nbench wall time {time.perf_counter() - t_start:.1f} s, load average now {load[0]:.2f}")
+    r = results[0]
+    print(f"bench: ratio={r['ratio']:.1f} fast_designs_per_s={r['fast']:.0f} naive_designs_per_s={r['naive']:.1f} "
+          f"max_rel_diff={max(x['diff'] for x in results):.1e} flop_fraction={r['flop_fraction']:.4f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
