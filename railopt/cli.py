@@ -80,7 +80,7 @@ def eval_cmd(study: StudyArg, set_: SetOpt = None, json_out: JsonOpt = False,
     st = open_study(study, set_)
     if st.kind != "vertical":
         from .lateral.cli import eval_lateral
-        return eval_lateral(st, json_out)
+        return eval_lateral(st, json_out, plot=plot)
     out = eval_vertical(st, method.value)
     from .controllers import STRATEGIES
     route = method.value if STRATEGIES[st.config.strategy].linear else "time-domain simulation"
@@ -113,7 +113,7 @@ def modes_cmd(study: StudyArg, set_: SetOpt = None, json_out: JsonOpt = False,
     st = open_study(study, set_)
     if st.kind != "vertical":
         from .lateral.cli import modes_lateral
-        return modes_lateral(st, json_out, speeds)
+        return modes_lateral(st, json_out, speeds, plot=plot)
     from .analysis.modes import modes
     from .system import build
     cl = build(st.design_values(), st.config)
