@@ -167,6 +167,8 @@ def register(app) -> None:
         gens: Annotated[Optional[int], typer.Option(help="generations for every study")] = None,
         resume: Annotated[bool, typer.Option("--resume", help="resume each study from its checkpoint")] = False,
         dry_run: Annotated[bool, typer.Option("--dry-run", help="list the order and stop")] = False,
+        summary_only: Annotated[bool, typer.Option("--summary-only",
+                                                   help="only tabulate the criteria already in the results")] = False,
     ):
         """Run every study: passive first, then F&S0 of each strategy, then the rest, then lateral."""
         from .study import StudyError, load_study, with_overrides
@@ -190,6 +192,8 @@ def register(app) -> None:
             typer.echo(f"skip {s}")
         failures = []
         for st in order:
+            if summary_only:
+                break
             typer.echo(f"== {st.path} ({st.name})")
             if dry_run:
                 continue
@@ -202,7 +206,18 @@ def register(app) -> None:
             except Exception as exc:  # keep sweeping; report at the end
                 typer.echo(f"error: {st.path}: {type(exc).__name__}: {exc}", err=True)
                 failures.append(st.path)
+        if not dry_run:
+            from .optimize.summary import format_summary, summary_table
+            from .results import write_csv
+            table = summary_table(order, (lambda st: out / st.name) if out else (lambda st: Path(st.output)))
+            if len(table):
+                dest = (out or Path("results")) / "sweep" / "summary.csv"
+                write_csv(dest, table)
+                for line in format_summary(table):
+                    typer.echo(line)
+                typer.echo(f"summary: {dest}")
         if failures:
             typer.echo(f"error: {len(failures)} of {len(order)} studies failed: {', '.join(failures)}", err=True)
             raise typer.Exit(1)
-        typer.echo(f"sweep: {len(order)} studies done" + (f" under {out}" if out else ""))
+        if not summary_only:
+            typer.echo(f"sweep: {len(order)} studies done" + (f" under {out}" if out else ""))

@@ -116,3 +116,42 @@ def test_passive_optimum_row():
     t = cr.passive_optimum_row(front, 3.6, PARAMS, INDEX)
     assert t["criterion"].tolist() == ["optimum"] and bool(t["met"].iloc[0])
     assert t["improvement_J1_vs_S0_pct"].iloc[0] == pytest.approx(100 * (3.6 - 2.7) / 3.6)
+
+
+def test_in_band_point_on_a_dominated_branch_loses_to_the_tradeoff_curve():
+    xs = np.array([np.sqrt(0.9), np.sqrt(1.05)])       # J3 = 9.0 and 10.5 kN, on the model's trade-off
+    front = front_of(xs)
+    off = pd.DataFrame({"x_m": [5.0], "J1sup_pct_g": [3.5], "J2_cm": [1.0], "J3_kN": [9.9]})   # another branch
+    front = pd.concat([front, off], ignore_index=True)
+    crit = cr.Criterion("III", "J3_kN", 10.0, 0.2, "J1sup_pct_g")
+    row = cr.pick(front, crit, PARAMS, INDEX, evaluate=model)
+    assert row["met"] and row["method"] == "interpolated" and "off the trade-off curve" in row["note"]
+    assert abs(row["J3_kN"] - 10.0) <= 0.2 and row["J1sup_pct_g"] < 2.1
+    # an in-band point on the curve is taken as it is, without evaluating anything
+    def never(X):
+        raise AssertionError("evaluated")
+    on = cr.pick(front_of(np.array([0.5, 1.0, 1.5])), crit, PARAMS, INDEX, evaluate=never)
+    assert on["method"] == "front point" and on["x_m"] == pytest.approx(1.0)
+
+
+def test_sweep_summary_table(tmp_path):
+    from types import SimpleNamespace
+    from railopt.optimize.summary import format_summary, summary_table
+    from railopt.system import Config
+    rows = pd.DataFrame({"criterion": ["I", "II", "III"], "met": [True, True, False], "method": "front point",
+                         "J1sup_pct_g": [2.5, 1.9, np.nan], "J3_kN": [4.0, 11.0, np.nan], "J2_cm": [2.9, 3.5, np.nan],
+                         "improvement_J1_vs_S0_pct": [30.0, 47.0, np.nan],
+                         "improvement_J1_vs_FS0_pct": [0.1, 3.0, np.nan],
+                         "change_J3_vs_FS0_pct": [-20.0, -5.0, np.nan]})
+    (tmp_path / "m_s4").mkdir()
+    rows.to_csv(tmp_path / "m_s4" / "criteria.csv", index=False)
+    st = SimpleNamespace(name="m_s4", kind="vertical", output=str(tmp_path / "m_s4"),
+                         config=Config(layout="S4", strategy="modal_skyhook"))
+    passive = SimpleNamespace(name="p", kind="vertical", output=str(tmp_path / "p"), config=Config(layout="S4"))
+    t = summary_table([st, passive])
+    assert t["study"].tolist() == ["m_s4"]
+    r = t.iloc[0]
+    assert r["I_J3_kN"] == 4.0 and r["I_change_J3_vs_FS0_pct"] == -20.0
+    assert r["II_improvement_J1_vs_S0_pct"] == 47.0 and np.isnan(r["III_J1sup_pct_g"])   # III not met: empty
+    lines = format_summary(t)
+    assert len(lines) == 2 and "-20.0" in lines[1]

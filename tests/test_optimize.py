@@ -231,3 +231,16 @@ def test_failed_evaluations_are_infeasible_rows_not_a_crash(monkeypatch):
     assert np.all(np.isfinite(F)) and G[1, 0] > 0 and G[0, 0] <= 0 and prob.failures == 1
     with pytest.raises(ValueError, match="model error"):
         pb.evaluate_chunk(st, X[[1]])                           # nothing evaluates: the error is raised
+
+
+def test_sweep_order_passive_then_fs0_then_rest_then_lateral():
+    r = CliRunner().invoke(app, ["sweep", str(ROOT / "configs"), "--dry-run"])
+    assert r.exit_code == 0, r.output
+    names = [l.split("(")[-1].rstrip(")") for l in r.stdout.splitlines() if l.startswith("== ")]
+    kinds = []
+    for n in names:
+        st = load_study(ROOT / "configs" / f"{n}.yaml")
+        kinds.append(3 if st.kind != "vertical" else 0 if st.config.strategy == "passive" else
+                     1 if st.config.layout == "S0" else 2)
+    assert kinds == sorted(kinds) and kinds[0] == 0
+    assert "skip" in r.stdout and "quarter_reference" in r.stdout          # no free parameters

@@ -4,13 +4,15 @@
 * Criterion II:  J2 = 3.5 +/- 0.1 cm                  -> the point with the smallest J1sup;
 * Criterion III: J3 = 10 +/- 0.2 kN                   -> the point with the smallest J1sup.
 
-A front point inside the tolerance band is preferred.  When none is, the two
-neighbours that bracket the target on the front's trade-off curve (the
-non-dominated set of the (target, minimised) pair) are interpolated, the
-parameters in the optimiser's coordinates (log10 for log-scaled ones), and —
-when an evaluator is given — the interpolated design is evaluated and kept only
-if it really meets the band; it is labelled ``interpolated`` in the ``method``
-column.  Otherwise the row says ``not met`` and why, with empty value cells:
+The pick is the front point inside the tolerance band with the smallest
+minimised index, when that point lies on the front's trade-off curve for the
+pair (the non-dominated set of (target index, minimised index)).  Otherwise
+(no point in the band, or the best one sits on a dominated branch of the 3-D
+front) the two curve neighbours that bracket the target are interpolated, the
+parameters in the optimiser's coordinates (log10 for log-scaled ones); with an
+evaluator, designs along that segment are evaluated and one is kept only if it
+really meets the band (and beats the in-band point if there is one); it is
+labelled ``interpolated`` in the ``method`` column.  Otherwise the row says ``not met`` and why, with empty value cells:
 a wrong point is never reported.
 
 Percentages: ``improvement_J1_vs_S0_pct = 100 (J1_S0 - J1) / J1_S0``,
@@ -85,44 +87,50 @@ def pick(front: pd.DataFrame, crit: Criterion, param_columns: Sequence[str], ind
     c = front[crit.column].to_numpy(dtype=float)
     m = front[crit.minimise].to_numpy(dtype=float)
     inside = np.flatnonzero(crit.within(c))
-    if inside.size:
-        i = inside[np.argmin(m[inside])]
-        vals = {k: front[k].iloc[i] for k in empty if k in front}
-        return _row(crit, True, "front point", str(i), vals,
-                    f"{inside.size} front point(s) within {crit.column} = {crit.target:.4g} +/- {crit.tol:g}")
-    span = f"{crit.column} on the front spans {np.nanmin(c):.4g} to {np.nanmax(c):.4g}"
     curve = tradeoff_curve(c, m)
+    best_inside = None
+    if inside.size:
+        i = int(inside[np.argmin(m[inside])])
+        vals = {k: front[k].iloc[i] for k in empty if k in front}
+        best_inside = _row(crit, True, "front point", str(i), vals,
+                           f"{inside.size} front point(s) within {crit.column} = {crit.target:.4g} +/- {crit.tol:g}")
+        if i in curve or evaluate is None:
+            return best_inside
+    span = f"{crit.column} on the front spans {np.nanmin(c):.4g} to {np.nanmax(c):.4g}"
     cc = c[curve]
     k = np.searchsorted(cc, crit.target)
     if k == 0 or k == len(cc):
-        return _row(crit, False, "not met", "", empty,
-                    f"not met: target {crit.target:.4g} +/- {crit.tol:g} outside the front ({span})")
+        return best_inside or _row(crit, False, "not met", "", empty,
+                                   f"not met: target {crit.target:.4g} +/- {crit.tol:g} outside the front ({span})")
     a, b = curve[k - 1], curve[k]
     w = (crit.target - c[a]) / (c[b] - c[a])
     rows = f"{a};{b}"
     P = front[list(param_columns)].to_numpy(dtype=float)
-    if to_z is not None and from_z is not None:
-        Z = to_z(P[[a, b]])
-        x = from_z(((1 - w) * Z[0] + w * Z[1])[None, :])[0]
-    else:
-        x = (1 - w) * P[a] + w * P[b]
-    vals = dict(zip(param_columns, x))
     if evaluate is None:
+        if to_z is not None and from_z is not None:
+            Z = to_z(P[[a, b]])
+            x = from_z(((1 - w) * Z[0] + w * Z[1])[None, :])[0]
+        else:
+            x = (1 - w) * P[a] + w * P[b]
+        vals = dict(zip(param_columns, x))
         for col in index_columns:
             if col in front:
                 vals[col] = (1 - w) * front[col].iloc[a] + w * front[col].iloc[b]
         return _row(crit, True, "interpolated", rows, {**empty, **vals},
                     f"interpolated (not evaluated) between front rows {a} and {b}, weight {w:.3f}; {span}")
     t, x, w, n_eval = _search_segment(crit, P[a], P[b], c[a], c[b], w, to_z, from_z, evaluate)
-    if t is None:
-        return _row(crit, False, "not met", rows, empty,
-                    f"not met: no front point within the band ({span}); no design on the segment between rows "
-                    f"{a} and {b} meets it ({n_eval} evaluated)")
+    if t is None or (best_inside is not None and float(t[crit.minimise]) >= best_inside[crit.minimise]):
+        return best_inside or _row(crit, False, "not met", rows, empty,
+                                   f"not met: no front point within the band ({span}); no design on the segment "
+                                   f"between rows {a} and {b} meets it ({n_eval} evaluated)")
     vals = dict(zip(param_columns, x))
     vals.update({col: t[col] for col in index_columns if col in t})
+    why = (f"no front point within the band ({span})" if best_inside is None else
+           f"better than the best front point within the band (row {best_inside['front_rows']}, "
+           f"{crit.minimise} {best_inside[crit.minimise]:.4g}), which is off the trade-off curve")
     return _row(crit, True, "interpolated", rows, vals,
-                f"interpolated between front rows {a} and {b} (weight {w:.3f}, {n_eval} evaluation(s)) and "
-                f"evaluated; no front point within the band ({span})")
+                f"interpolated between front rows {a} and {b} of the {crit.column}-{crit.minimise} trade-off "
+                f"(weight {w:.3f}, {n_eval} evaluation(s)) and evaluated; {why}")
 
 
 def _search_segment(crit: Criterion, xa, xb, ca: float, cb: float, w: float, to_z, from_z, evaluate,

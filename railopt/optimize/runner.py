@@ -297,6 +297,8 @@ def run_study(study: Study, *, resume: bool = False, progress: bool | None = Non
     ckpt = out / rs.CHECKPOINT
     rs.write_yaml(out / "study.resolved.yaml", study.resolved)
     state = rs.load_checkpoint(ckpt) if resume and ckpt.is_file() else None
+    if resume and state is None and log:
+        log(f"no checkpoint in {out}; starting from generation 1")
     if state is not None and state[1].get("penalty_J1sup", None) is not None:
         penalty = Reference(state[1]["penalty_J1sup"], state[1].get("penalty_source", "checkpoint"))
     elif state is not None and "penalty_J1sup" in state[1]:
