@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["expm"]
+__all__ = ["expm", "solve"]
 
 _THETA = np.array([1.495585217958292e-2, 2.539398330063230e-1, 9.504178996162932e-1,
                    2.097847961257068e0, 5.371920351148152e0])
@@ -26,6 +26,11 @@ _B9 = np.array([17643225600., 8821612800., 2075673600., 302702400., 30270240., 2
 _B13 = np.array([64764752532480000., 32382376266240000., 7771770303897600., 1187353796428800.,
                  129060195264000., 10559470521600., 670442572800., 33522128640., 1323241920., 40840800.,
                  960960., 16380., 182., 1.])
+
+
+@njit(cache=True, nogil=True)
+def _mm(A, B):
+    return np.ascontiguousarray(A) @ np.ascontiguousarray(B)
 
 
 @njit(cache=True, nogil=True)
@@ -45,7 +50,7 @@ def _norm1(A):
 def _pade_low(A, b):
     """Padé approximant of degree m = len(b) - 1 (m <= 9): returns (U, V)."""
     n = A.shape[0]
-    A2 = A @ A
+    A2 = _mm(A, A)
     m = b.size - 1
     # even powers up to A^(m-1)
     U0 = np.zeros((n, n))
@@ -55,8 +60,8 @@ def _pade_low(A, b):
         U0 += b[k + 1] * P
         V += b[k] * P
         if k + 2 <= m:
-            P = P @ A2
-    U = A @ U0
+            P = _mm(P, A2)
+    U = _mm(A, U0)
     return U, V
 
 
@@ -65,15 +70,51 @@ def _pade13(A):
     n = A.shape[0]
     b = _B13
     ident = np.eye(n)
-    A2 = A @ A
-    A4 = A2 @ A2
-    A6 = A2 @ A4
+    A2 = _mm(A, A)
+    A4 = _mm(A2, A2)
+    A6 = _mm(A2, A4)
     W1 = b[13] * A6 + b[11] * A4 + b[9] * A2
     W2 = b[7] * A6 + b[5] * A4 + b[3] * A2 + b[1] * ident
-    U = A @ (A6 @ W1 + W2)
+    U = _mm(A, _mm(A6, W1) + W2)
     Z1 = b[12] * A6 + b[10] * A4 + b[8] * A2
-    V = A6 @ Z1 + b[6] * A6 + b[4] * A4 + b[2] * A2 + b[0] * ident
+    V = _mm(A6, Z1) + b[6] * A6 + b[4] * A4 + b[2] * A2 + b[0] * ident
     return U, V
+
+
+@njit(cache=True, nogil=True)
+def solve(A, B):
+    """``A^-1 B`` by Gaussian elimination with partial pivoting (small dense ``A``)."""
+    n = A.shape[0]
+    M = A.copy()
+    X = B.copy()
+    m = X.shape[1]
+    for k in range(n):
+        p = k
+        big = abs(M[k, k])
+        for i in range(k + 1, n):
+            if abs(M[i, k]) > big:
+                big = abs(M[i, k])
+                p = i
+        if p != k:
+            for j in range(n):
+                M[k, j], M[p, j] = M[p, j], M[k, j]
+            for j in range(m):
+                X[k, j], X[p, j] = X[p, j], X[k, j]
+        piv = M[k, k]
+        for i in range(k + 1, n):
+            f = M[i, k] / piv
+            if f != 0.0:
+                for j in range(k + 1, n):
+                    M[i, j] -= f * M[k, j]
+                for j in range(m):
+                    X[i, j] -= f * X[k, j]
+    for k in range(n - 1, -1, -1):
+        for j in range(m):
+            acc = X[k, j]
+            for i in range(k + 1, n):
+                acc -= M[k, i] * X[i, j]
+            X[k, j] = acc / M[k, k]
+    return X
 
 
 @njit(cache=True, nogil=True)
@@ -96,7 +137,7 @@ def expm(A):
         if nrm > _THETA[4]:
             s = max(0, int(math.ceil(math.log2(nrm / _THETA[4]))))
         U, V = _pade13(A * (0.5 ** s))
-    R = np.ascontiguousarray(np.linalg.solve(V - U, V + U))
+    R = solve(V - U, V + U)
     for _ in range(s):
-        R = R @ R
+        R = _mm(R, R)
     return R

@@ -49,6 +49,18 @@ OK, SCHUR_FAILED, SYLVESTER_FAILED, UNSTABLE, SKIPPED, NONFINITE = 0, 1, 2, 3, 4
 
 
 @njit(cache=True, nogil=True)
+def _mm(A, B):
+    """Matrix product of C-contiguous operands (one BLAS specialisation for every call site)."""
+    return np.ascontiguousarray(A) @ np.ascontiguousarray(B)
+
+
+@njit(cache=True, nogil=True)
+def _t(A):
+    """Contiguous transpose."""
+    return np.ascontiguousarray(A.T)
+
+
+@njit(cache=True, nogil=True)
 def _balance(A, pidx, pw):
     """Diagonal scaling ``d`` (powers of 2) that balances the rows and columns of ``A``.
 
@@ -196,7 +208,7 @@ def _augmented_schur(T, U, Bh, a):
     Tf = np.zeros((n + m, n + m))
     Uf = np.zeros((n + m, n + m))
     Tf[:n, :n] = T
-    Tf[:n, n:] = U.T @ Bh
+    Tf[:n, n:] = _mm(_t(U), Bh)
     Uf[:n, :n] = U
     for c in range(m):
         Tf[n + c, n + c] = a
@@ -215,7 +227,7 @@ def _sylvester(Tf1f, Uf1, Tf2f, Uf2, Q):
     n2 = Tf2f.shape[0]
     if n1 == 0 or n2 == 0:
         return np.zeros((n1, n2)), 0
-    Cp = -(Uf1.T @ Q @ Uf2)
+    Cp = -_mm(_mm(_t(Uf1), Q), Uf2)
     cf = to_f(Cp)
     scale, info = trsyl_f(True, Tf1f, Tf2f, cf)
     Xp = from_f(cf)
@@ -298,7 +310,11 @@ def _delay_vectors(F, Af, bvec, ksteps, tau, integral):
         else:
             for j in range(i + 1, 4):
                 E = expm(Af * (tau[j] - tau[i]))
-                phi[i, j] = E @ np.ascontiguousarray(bvec[:, i])
+                for r in range(nf):
+                    acc = 0.0
+                    for c in range(nf):
+                        acc += E[r, c] * bvec[c, i]
+                    phi[i, j, r] = acc
     return phi
 
 
@@ -408,12 +424,12 @@ def phase_stochastic(A, B, Cs, Cg, run, eidx, ew, oidx, ow, ieidx, iew, ioidx, i
             info[d] = SYLVESTER_FAILED
             continue
         # Y = C X C^T with X = Uf X' Uf^T: (C Uf) X' (C Uf)^T
-        Cse = _rows_transform(Csd, n, eidx, ew, ieidx, iew) @ Ufe
-        Z = Cse @ Xee @ Cse.T
+        Cse = _mm(_rows_transform(Csd, n, eidx, ew, ieidx, iew), Ufe)
+        Z = _mm(_mm(Cse, Xee), _t(Cse))
         if no + mo > 0:
-            Cso = _rows_transform(Csd, n, oidx, ow, ioidx, iow) @ Ufo
-            W = Cse @ Xeo @ Cso.T
-            Z += W + W.T + Cso @ Xoo @ Cso.T
+            Cso = _mm(_rows_transform(Csd, n, oidx, ow, ioidx, iow), Ufo)
+            W = _mm(_mm(Cse, Xeo), _t(Cso))
+            Z += W + _t(W) + _mm(_mm(Cso, Xoo), _t(Cso))
         Y[d] = 0.5 * (Z + Z.T)
         # gradient data, interleaved (design innermost)
         g = d // LANES

@@ -1,0 +1,265 @@
+"""The compiled population evaluator (railopt.fast) against the reference routes (issue 5).
+
+Every check compares two independent computations: the kernels against the
+plain SciPy/numpy reference code, the bounce/pitch-decoupled solution against
+the full model, a badly scaled realisation against the same system well
+scaled, the Schur route on a defective (Jordan) matrix against the reference.
+No timing is asserted anywhere.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import scipy.linalg as sla
+
+from railopt.analysis import gradient, indices, stochastic
+from railopt.analysis.indices import GRADIENT_OUTPUTS, STOCHASTIC_OUTPUTS
+from railopt.fast import evaluator as fe
+from railopt.fast import kernels
+from railopt.fast.expm import expm, solve
+from railopt.fast.lapack import from_f, schur_f, to_f, trsyl_f
+from railopt.fast.symmetry import find_mirror, mirror_residual
+from railopt.linear import SSBatch
+from railopt.study import load_study
+from railopt.system import build
+from railopt.track import Track
+from railopt.vehicle import delays
+
+CONFIGS = Path(__file__).resolve().parent.parent / "configs"
+COLUMNS = [c for c in indices.INDEX_COLUMNS if c != "stable"]
+TOL = 1e-6
+
+
+def random_designs(study, count, seed):
+    rng = np.random.default_rng(seed)
+    u = rng.random((count, len(study.free)))
+    X = np.empty_like(u)
+    for k, f in enumerate(study.free):
+        X[:, k] = np.exp(np.log(f.lo) + u[:, k] * np.log(f.hi / f.lo)) if f.log else f.lo + u[:, k] * (f.hi - f.lo)
+    return X
+
+
+def max_rel(a: pd.DataFrame, b: pd.DataFrame) -> float:
+    assert (a["stable"].to_numpy() == b["stable"].to_numpy()).all()
+    ok = a["stable"].to_numpy()
+    x, y = a[COLUMNS].to_numpy()[ok], b[COLUMNS].to_numpy()[ok]
+    assert np.isfinite(x).all() and np.isfinite(y).all()
+    den = np.maximum(np.maximum(np.abs(x), np.abs(y)), 1e-300)
+    return float(np.where((x == 0) & (y == 0), 0.0, np.abs(x - y) / den).max())
+
+
+def reference_stats(sys, track, tau):
+    Y, _, ok = stochastic.covariance(sys, track, tau, STOCHASTIC_OUTPUTS)
+    pk = np.full((sys.size, len(GRADIENT_OUTPUTS)), np.nan)
+    pk[ok] = gradient.peaks(sys.take(np.flatnonzero(ok)), track, tau, GRADIENT_OUTPUTS)
+    return Y, pk, ok
+
+
+def rel_cov(Y, Yr):
+    """Covariance difference relative to the product of the standard deviations."""
+    s = np.sqrt(np.abs(np.einsum("pii->pi", Yr)))
+    return float((np.abs(Y - Yr) / np.maximum(s[:, :, None] * s[:, None, :], 1e-300)).max())
+
+
+# -- building blocks ------------------------------------------------------------------------------
+
+def test_expm_and_solve_match_scipy():
+    rng = np.random.default_rng(0)
+    for norm in (1e-4, 0.2, 0.9, 2.0, 5.0, 40.0, 3e3):
+        A = rng.standard_normal((9, 9))
+        A *= norm / np.abs(A).sum(axis=0).max()
+        ref = sla.expm(A)
+        assert np.abs(expm(A) - ref).max() <= 1e-12 * np.abs(ref).max()
+    M = rng.standard_normal((7, 7)) + 7 * np.eye(7)
+    R = rng.standard_normal((7, 3))
+    assert np.allclose(solve(M, R), np.linalg.solve(M, R), rtol=1e-12, atol=1e-14)
+
+
+def test_lapack_schur_and_sylvester():
+    """dgees and dtrsyl through the compiled bindings solve A X + X B^T = C."""
+    rng = np.random.default_rng(1)
+    A = rng.standard_normal((6, 6)) - 4 * np.eye(6)
+    B = rng.standard_normal((4, 4)) - 3 * np.eye(4)
+    C = rng.standard_normal((6, 4))
+    out = []
+    for M in (A, B):
+        n = M.shape[0]
+        af, vsf, wr, wi = to_f(M), np.empty((n, n)), np.empty(n), np.empty(n)
+        assert schur_f(af, vsf, wr, wi, np.empty(12 * n)) == 0
+        T, U = from_f(af), from_f(vsf)
+        assert np.allclose(U @ T @ U.T, M, atol=1e-12)
+        assert np.allclose(np.sort_complex(wr + 1j * wi), np.sort_complex(np.linalg.eigvals(M)))
+        out.append((T, U))
+    (Ta, Ua), (Tb, Ub) = out
+    cf = to_f(Ua.T @ C @ Ub)
+    scale, info = trsyl_f(True, to_f(Ta), to_f(Tb), cf)
+    assert info == 0
+    X = Ua @ (from_f(cf) / scale) @ Ub.T
+    assert np.abs(A @ X + X @ B.T - C).max() < 1e-12 * np.abs(C).max()
+
+
+def test_refine_peak_matches_reference():
+    rng = np.random.default_rng(2)
+    cases = [rng.random(50), np.zeros(30), np.linspace(0, 1, 40), np.linspace(1, 0, 40),
+             np.sin(np.linspace(0, 3, 80)) ** 2, np.r_[0.0, 1.0, 1.0, 0.5]]
+    for y in cases:
+        ref = gradient.refine_peak(y[None, :, None])[0, 0]
+        assert kernels.refine_peak_1d(np.abs(y)) == pytest.approx(ref, rel=1e-15, abs=0)
+
+
+# -- the evaluator against the reference route -------------------------------------------------------
+
+@pytest.mark.parametrize("name", ["passive_s4", "modal_s4", "local_cf_s2", "passive_s1"])
+def test_fast_indices_match_reference(name):
+    """Every index of the default (fast) route within 1e-6 of the full-model reference route."""
+    st = load_study(CONFIGS / f"{name}.yaml")
+    v = st.design_values(random_designs(st, 16, 7))
+    fast = indices.evaluate(v, st.config)                     # default route
+    assert fe.last_run["designs"] == 16 and fe.last_run["decoupled"] == 16
+    ref = indices.evaluate(v, st.config, method="reference")
+    assert fast["stable"].all()
+    assert max_rel(fast, ref) < TOL
+
+
+def test_decoupled_equals_full_model():
+    """Bounce/pitch halves (thesis 5.1.1) give the full model's covariances and peaks."""
+    st = load_study(CONFIGS / "modal_s4.yaml")
+    cl = build(st.design_values(random_designs(st, 12, 3)), st.config)
+    tau = indices._tau(cl)
+    m = find_mirror(cl.sys)
+    assert m is not None and np.all(mirror_residual(cl.sys, m) < 1e-13)
+    Yd, pd_, infod = fe.fast_stats(cl.sys, st.config.track, tau, STOCHASTIC_OUTPUTS, GRADIENT_OUTPUTS)
+    assert fe.last_run["halves"] == (cl.sys.nstates // 2, cl.sys.nstates // 2)
+    Yf, pf, infof = fe.fast_stats(cl.sys, st.config.track, tau, STOCHASTIC_OUTPUTS, GRADIENT_OUTPUTS,
+                                  decouple=False)
+    assert fe.last_run["decoupled"] == 0
+    assert (infod == 0).all() and (infof == 0).all()
+    assert rel_cov(Yd, Yf) < 1e-9
+    assert np.abs(pd_ - pf).max() <= 1e-9 * np.abs(pf).max()
+    # and the ends really differ (the test would not notice a wrong mirror otherwise)
+    i, j = STOCHASTIC_OUTPUTS.index("acc_L"), STOCHASTIC_OUTPUTS.index("acc_T")
+    assert np.all(np.abs(Yd[:, i, i] - Yd[:, j, j]) > 1e-3 * Yd[:, i, i])
+
+
+def test_asymmetric_design_falls_back_to_full_model():
+    """A vehicle whose two ends differ is not decoupled, and is still exact."""
+    st = load_study(CONFIGS / "passive_s2.yaml")
+    cl = build(st.design_values(random_designs(st, 9, 4)), st.config)
+    A = cl.sys.A.copy()
+    k = cl.sys.states.index("b2_sec_x0")
+    A[3:, :, k] *= 1.01                     # network at bogie 2 slightly different (designs 3..8)
+    sys = SSBatch(A, cl.sys.B, cl.sys.C, cl.sys.D, cl.sys.states, cl.sys.inputs, cl.sys.outputs)
+    tau = indices._tau(cl)
+    Y, pk, info = fe.fast_stats(sys, st.config.track, tau, STOCHASTIC_OUTPUTS, GRADIENT_OUTPUTS)
+    assert fe.last_run["decoupled"] == 3 and fe.last_run["full"] == 6
+    Yr, pr, okr = reference_stats(sys, st.config.track, tau)
+    assert (info == 0).all() and okr.all()
+    assert rel_cov(Y, Yr) < 1e-9
+    assert np.abs(pk - pr).max() <= 1e-9 * np.abs(pr).max()
+
+
+def test_defective_matrix_and_unknown_states():
+    """A Jordan block (repeated pole, one eigenvector) in cascade: the Schur route stays exact.
+
+    The states are not the vehicle's, so no mirror is found and the full model is used.
+    """
+    P = 3
+    w = np.array([2.0, 5.0, 9.0])
+    A = np.zeros((P, 4, 4))
+    for p in range(P):
+        A[p, :2, :2] = [[-w[p], 1.0], [0.0, -w[p]]]        # defective
+        A[p, 2:, 2:] = [[-w[p], 1.0], [0.0, -w[p]]]
+        A[p, 1, 2] = 0.3
+    B = np.zeros((P, 4, 4))
+    B[:, 1, 0], B[:, 1, 3], B[:, 3, 1], B[:, 3, 2] = 1.0, -0.5, 2.0, 0.7
+    C = np.zeros((P, 6, 4))
+    C[:, 0, 0] = C[:, 1, 2] = 1.0
+    names = tuple(STOCHASTIC_OUTPUTS[:6])
+    sys = SSBatch(A, B, C[:, :6], np.zeros((P, 6, 4)), ("a", "b", "c", "d"), ("vw1", "vw2", "vw3", "vw4"),
+                  names)
+    track = Track()
+    tau = delays(9.5, 1.25, track.V)
+    Y, pk, info = fe.fast_stats(sys, track, tau, list(names), list(names[:2]))
+    assert fe.last_run["decoupled"] == 0 and (info == 0).all()
+    Yr, _, ok = stochastic.covariance(sys, track, tau, list(names))
+    pr = gradient.peaks(sys, track, tau, list(names[:2]))
+    assert rel_cov(Y[:, :2, :2], Yr[:, :2, :2]) < 1e-10
+    assert np.allclose(pk, pr, rtol=1e-10, atol=0)
+
+
+def test_badly_scaled_realisation_is_exact():
+    """A diagonal state scaling (1e-5 .. 1e5) changes nothing physical: both routes keep every digit needed."""
+    st = load_study(CONFIGS / "passive_s0.yaml")
+    cl = build(st.design_values(None), st.config)
+    n = cl.sys.nstates
+    s = 10.0 ** np.linspace(-5, 5, n)[np.random.default_rng(0).permutation(n)]
+    sys = cl.sys
+    scaled = SSBatch(sys.A * s[None, None, :] / s[None, :, None], sys.B / s[None, :, None],
+                     sys.C * s[None, None, :], sys.D, sys.states, sys.inputs, sys.outputs)
+    tau = indices._tau(cl)
+    Y0, p0, _ = reference_stats(sys, st.config.track, tau)
+    for route in ("reference", "fast"):
+        if route == "reference":
+            Y, pk, _ = reference_stats(scaled, st.config.track, tau)
+        else:
+            Y, pk, _ = fe.fast_stats(scaled, st.config.track, tau, STOCHASTIC_OUTPUTS, GRADIENT_OUTPUTS)
+        assert rel_cov(Y, Y0) < 1e-8, route
+        assert np.abs(pk - p0).max() <= 1e-8 * np.abs(p0).max(), route
+
+
+def test_delays_off_the_grid():
+    """Delays that are no multiple of the gradient step: one expm per delay instead of propagation."""
+    st = load_study(CONFIGS / "passive_s4.yaml")
+    v = st.design_values(random_designs(st, 8, 5))
+    v["l_b"] = np.full(8, 1.2345671)
+    cl = build(v, st.config)
+    tau = indices._tau(cl)
+    from railopt.track import gradient_grid
+    dt = gradient_grid(st.config.track, tau)[0]
+    assert np.abs(tau / dt - np.round(tau / dt)).max() > 1e-3
+    fast = indices.indices_from_closed_loop(cl, "fast")
+    ref = indices.indices_from_closed_loop(cl, "reference")
+    assert max_rel(fast, ref) < TOL
+
+
+def test_unstable_designs_are_infeasible_not_errors():
+    """Negative damping makes some designs unstable: NaN indices and stable False in both routes."""
+    st = load_study(CONFIGS / "passive_s2.yaml")
+    v = st.design_values(random_designs(st, 10, 6))
+    v["c_r"] = np.where(np.arange(10) % 3 == 0, -3e5, 9.6e4)
+    fast = indices.evaluate(v, st.config, "fast")
+    ref = indices.evaluate(v, st.config, "reference")
+    assert (~fast["stable"]).sum() >= 3
+    assert (fast["stable"] == ref["stable"]).all()
+    assert fast.loc[~fast["stable"], COLUMNS].isna().all().all()
+    assert max_rel(fast, ref) < TOL
+
+
+def test_chunked_threads_equal_single_call(monkeypatch):
+    """Building and evaluating in chunks on the worker threads gives the same table as one batch."""
+    st = load_study(CONFIGS / "modal_s2.yaml")
+    v = st.design_values(random_designs(st, 40, 8))
+    one = indices.indices_from_closed_loop(build(v, st.config), "fast", threads=1)
+    monkeypatch.setattr(indices, "CHUNK", 8)
+    monkeypatch.setattr(fe, "THREADS", 2)
+    many = indices.evaluate(v, st.config)
+    pd.testing.assert_frame_equal(one, many, rtol=1e-13, atol=0)
+
+
+def test_small_population_uses_reference_and_env_switch(monkeypatch):
+    st = load_study(CONFIGS / "passive_s2.yaml")
+    fe.last_run.clear()
+    indices.evaluate(st.design_values(None), st.config)            # one design: the plain route
+    assert fe.last_run == {}
+    v = st.design_values(random_designs(st, 10, 0))
+    monkeypatch.setenv("RAILOPT_FAST", "0")
+    indices.evaluate(v, st.config)
+    assert fe.last_run == {}
+    monkeypatch.setenv("RAILOPT_FAST", "1")
+    indices.evaluate(v, st.config)
+    assert fe.last_run["designs"] == 10
+    with pytest.raises(ValueError, match="allowed"):
+        indices.evaluate(v, st.config, method="lyapunov")
