@@ -48,10 +48,12 @@ def plot_tradeoff(sets: list[tuple[ResultSet, list[Pick]]], s0: dict, out_dir: s
         lab = f"{rs.label} front ({len(fr)} point{'s' if len(fr) != 1 else ''})"
         for ax, col in axs:
             y = fr[col].to_numpy(float)
-            ax.plot(x, y, "o", color=color, markersize=4, alpha=0.75, label=lab)
+            ax.plot(x, y, "o", color=color, markersize=4, alpha=0.75,
+                    label=lab if (len(sets) == 1 or len(fr) == 1) else None)
             if len(fr) > 1:
                 k = tradeoff_2d(x, y)
-                ax.plot(x[k], y[k], "-", color=color, linewidth=1.2, alpha=0.8)
+                ax.plot(x[k], y[k], "-", marker="o", markersize=4, color=color, linewidth=1.2, alpha=0.8,
+                        label=None if len(sets) == 1 else lab)
         for _, r in fr.iterrows():
             rows.append({"series": rs.name, "kind": "front", "J1sup_pct_g": r["J1sup_pct_g"],
                          "J3_kN": r["J3_kN"], "J2_cm": r["J2_cm"]})
@@ -60,7 +62,8 @@ def plot_tradeoff(sets: list[tuple[ResultSet, list[Pick]]], s0: dict, out_dir: s
             if not all(k in ind for k in ("J1sup_pct_g", "J3_kN", "J2_cm")):
                 continue
             marker = CRITERION_MARKERS.get(p.criterion, "o")
-            plab = f"{rs.label} {p.label}"
+            # one study: every pick in the legend; several: the legend explains the markers once
+            plab = f"{rs.label} {p.label}" if len(sets) == 1 else None
             for ax, col in axs:
                 ax.plot(ind["J1sup_pct_g"], ind[col], marker, color=color, markersize=14 if marker == "*" else 9,
                         markeredgecolor="k", markeredgewidth=1.2, linestyle="none", label=plab,
@@ -87,6 +90,17 @@ def plot_tradeoff(sets: list[tuple[ResultSet, list[Pick]]], s0: dict, out_dir: s
         ax.set_ylim(bottom=0)
     if not active:
         axs[0][0].set_title("ride quality vs suspension deflection (passive: J3 = 0)")
+    if len(sets) > 1:
+        from matplotlib.lines import Line2D
+        kinds = sorted({(p.criterion, p.met) for _, picks in sets for p in picks}, key=lambda c: (c[0], not c[1]))
+        for crit in dict.fromkeys(c for c, _ in kinds):
+            m = CRITERION_MARKERS.get(crit, "o")
+            axs[0][0].add_line(Line2D([], [], marker=m, color="w", markeredgecolor="k", markersize=12 if m == "*" else 8,
+                                      linestyle="none", label=f"criterion {crit} pick" if crit != "optimum"
+                                      else "passive optimum"))
+        if any(not met for _, met in kinds):
+            axs[0][0].add_line(Line2D([], [], marker="o", color="0.6", markeredgecolor="k", alpha=0.5,
+                                      linestyle="none", label="faded: criterion not met (nearest point)"))
     _legend_below(fig)
     fig.suptitle(title(name, "design trade-off curves",
                        "criterion picks I–III marked" if active else "passive optima marked"))

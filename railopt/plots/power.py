@@ -53,9 +53,13 @@ def plot_power(configs: list[tuple[str, dict[str, dict]]], out_dir: str | Path, 
         for b in bars:
             ax.bar_label(b, fmt="%.0f", fontsize=9, padding=2)
         ax.set_xlim(-0.7, max(len(labels), 3) - 0.3)
-        ticks = [l.replace(" ", "\n", 1) for l in labels]
-        ax.set_xticks(x, ticks, rotation=30 if len(labels) > 5 else 0, ha="right" if len(labels) > 5 else "center",
-                      fontsize=9 if len(labels) > 4 else 10)
+        tags = [l.split(" ")[0] for l in labels]
+        if len(labels) > 4 and len(set(tags)) == len(tags):
+            ticks, rot = tags, 0                   # many configurations: the thesis tags (S0 ref., F&S2, ...)
+        else:
+            ticks = [l.replace(" ", "\n", 1) for l in labels]
+            rot = 30 if len(labels) > 4 else 0
+        ax.set_xticks(x, ticks, rotation=rot, ha="right" if rot else "center", fontsize=9 if len(labels) > 4 else 10)
         ax.axhline(0, color="k", linewidth=0.8)
         ax.set_title(CRITERION_LABELS.get(crit, crit), fontsize=11)
         ax.grid(False, axis="x")

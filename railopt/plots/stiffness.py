@@ -116,7 +116,8 @@ def plot_stiffness(designs: list[Design], out_dir: str | Path, stem: str, study_
         plain_log(axY, "y")
     handles, labels = axK.get_legend_handles_labels()
     if handles:
-        fig.legend(handles, labels, loc="outside lower center", ncol=2 if len(labels) > 2 else len(labels),
+        wide = max(len(l) for l in labels) > 70
+        fig.legend(handles, labels, loc="outside lower center", ncol=1 if wide else min(2, len(labels)),
                    fontsize=9, frameon=False)
     if not any_device:
         axY.text(0.5, 0.5, "layout S0: no passive device", transform=axY.transAxes, ha="center", va="center")
