@@ -259,14 +259,14 @@ def _versions() -> dict[str, str]:
     return out
 
 
-def _client(address: str | None):
+def _client(address: str | None, file: str = "--dask"):
     """A dask.distributed client for ``address`` ('local' or 'local:N' starts an in-process cluster)."""
     if not address:
         return None, None
     try:
         from dask.distributed import Client, LocalCluster
     except ImportError:
-        raise StudyError("--dask", "dask", "dask[distributed] is not installed; pip install 'railopt[dask]'") from None
+        raise StudyError(file, "optimizer.dask", "dask[distributed] is not installed; pip install 'railopt[dask]'") from None
     if address.startswith("local"):
         n = int(address.partition(":")[2] or 2)
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=False, dashboard_address=None)
@@ -274,7 +274,8 @@ def _client(address: str | None):
     try:
         return Client(address, timeout=10), None
     except OSError as exc:
-        raise StudyError("--dask", "dask", f"cannot reach the Dask scheduler at {address} ({exc})") from None
+        raise StudyError(file, "optimizer.dask", f"cannot reach the Dask scheduler at {address} ({exc}); "
+                         "allowed: tcp://host:port of a running scheduler, or local[:N]") from None
 
 
 def run_study(study: Study, *, resume: bool = False, progress: bool | None = None,
@@ -311,7 +312,7 @@ def run_study(study: Study, *, resume: bool = False, progress: bool | None = Non
                          "(only --gens may change on resume); run without --resume to start again")
     own_client, cluster = (None, None)
     if client is None and study.optimizer.dask:
-        own_client, cluster = _client(study.optimizer.dask)
+        own_client, cluster = _client(study.optimizer.dask, study.path)
         client = own_client
     try:
         problem = StudyProblem(study, penalty.value, client)
