@@ -328,7 +328,10 @@ def test_cli_plot_and_eval_plot(root, tmp_path):
     assert (root / "sky_s0" / "plots" / "tradeoff.pdf").stat().st_size > 1000
     trade = pd.read_csv(root / "sky_s0" / "plots" / "tradeoff.csv")
     assert set(trade["series"]) >= {"sky_s0", "sky_s2"}
-    assert "this study is F&S0" not in r.output
+    # sky_s0 is itself F&S0: no separate F&S0 curve, but the compared study's pick is drawn
+    psd = pd.read_csv(root / "sky_s0" / "plots" / "psd_I.csv")
+    assert not any("F&S0" in c for c in psd.columns)
+    assert any(c.startswith("sky_s2 crit. I ") for c in psd.columns)
     r = CliRunner().invoke(app, ["eval", str(CONFIGS / "passive_s0.yaml"), "--set", f"output={tmp_path}",
                                  "--plot", "--json"])
     assert r.exit_code == 0, r.output
@@ -347,3 +350,14 @@ def test_up_to_date_figures_are_reused_and_stale_ones_are_not(root, sky_files):
     assert _reusable(root / "sky_s2" / "plots", stamp) is None       # F&S0 inputs missing from the stamp
     stamp = _input_stamp([rs, load_results(root / "sky_s0")], "svg")
     assert _reusable(root / "sky_s2" / "plots", stamp) is None       # another format
+
+
+def test_nonlinear_design_is_named_not_drawn_in_the_psd(tmp_path):
+    from railopt.plots.results import s0_design
+    from railopt.plots.spectra import plot_psd
+    st = load_study(CONFIGS / "adaptive_s2.yaml")
+    d = Design("adaptive pick", st.design_values(), st.config)
+    files = plot_psd([d, s0_design(st)], tmp_path, "psd", st.name, "test")
+    df = pd.read_csv(files[1])
+    assert not any(c.startswith("adaptive pick") for c in df.columns)
+    assert any(c.startswith("S0 reference") for c in df.columns)
