@@ -42,7 +42,7 @@ def register(app) -> None:
     @app.command("plot")
     def plot_cmd(results_dir: Annotated[Path, typer.Argument(help="results folder of one study (results/<study>)")],
                  compare: Annotated[Optional[list[Path]], typer.Option(
-                     "--compare", help="another results folder whose front and picks are drawn alongside")] = None,
+                     "--compare", help="another results folder whose front and picks are drawn alongside (repeat for several)")] = None,
                  fmt: Annotated[Format, typer.Option("--format", help="image format")] = Format.png):
         """Trade-off curves, PSDs, dynamic stiffness, power bars, tuning patterns into RESULTS_DIR/plots/."""
         from .plots import ResultsError, plot_results

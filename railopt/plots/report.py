@@ -169,8 +169,9 @@ def build_report(root: str | Path, fmt: str = "png", log=None, redraw: bool = Fa
             rs = load_results(folder)
             say(f"plotting {folder}")
             files = plot_results(folder, [], fmt, reuse=not redraw)
-        except (ResultsError, ValueError, KeyError) as exc:
-            problems.append(f"{folder}: {exc}")
+        except Exception as exc:          # one bad study must not stop the report: it is listed as skipped
+            problems.append(f"{folder}: {type(exc).__name__}: {exc}")
+            say(f"skipped {folder}: {exc}")
             continue
         entries.append((rs, files))
     # combined figures per (collection, strategy)
@@ -188,8 +189,8 @@ def build_report(root: str | Path, fmt: str = "png", log=None, redraw: bool = Fa
         try:
             files = plot_tradeoff([(r, r.picks()) for r in sets], s0, root / "plots", f"{tag}_tradeoff", name, fmt)
             files += plot_power(power_configs(sets, s0), root / "plots", f"{tag}_power", name, fmt)
-        except (ValueError, KeyError) as exc:
-            problems.append(f"{coll}/{strategy}: {exc}")
+        except Exception as exc:
+            problems.append(f"{coll}/{strategy}: {type(exc).__name__}: {exc}")
             continue
         combined[strategy].append((coll, files, sets))
     # page
