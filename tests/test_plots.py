@@ -292,6 +292,10 @@ def test_design_plots_match_the_indices(tmp_path):
 
 
 def test_report_index_groups_studies_and_links_existing_files(root):
+    broken = root / "broken_s2"
+    broken.mkdir(exist_ok=True)
+    (broken / "study.resolved.yaml").write_text(yaml.safe_dump(load_study(CONFIGS / "passive_s2.yaml").resolved))
+    (broken / "front.csv").write_text("J1sup_pct_g\n3.0\n")
     index = build_report(root)
     text = index.read_text()
     assert "strategy: passive" in text and f"strategy: {TEST_STRATEGY}" in text
@@ -304,6 +308,7 @@ def test_report_index_groups_studies_and_links_existing_files(root):
     assert (root / "plots" / f"{TEST_STRATEGY}_tradeoff.png").is_file()
     assert (root / "plots" / f"{TEST_STRATEGY}_power.csv").is_file()
     assert "not met" in text                                   # the criteria table says so
+    assert "skipped" in text and "broken_s2" in text and "missing free-parameter column" in text
 
 
 def test_unreadable_results_folder_is_one_line_error(tmp_path):
