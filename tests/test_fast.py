@@ -95,7 +95,7 @@ def test_lapack_schur_and_sylvester():
         out.append((T, U))
     (Ta, Ua), (Tb, Ub) = out
     cf = to_f(Ua.T @ C @ Ub)
-    scale, info = trsyl_f(True, to_f(Ta), to_f(Tb), cf)
+    scale, info = trsyl_f(False, True, to_f(Ta), to_f(Tb), cf)
     assert info == 0
     X = Ua @ (from_f(cf) / scale) @ Ub.T
     assert np.abs(A @ X + X @ B.T - C).max() < 1e-12 * np.abs(C).max()

@@ -32,6 +32,8 @@ __all__ = ["fast_stats", "SYMMETRY_TOL", "THREADS", "pool", "last_run"]
 #: largest relative asymmetry ``|R A R^T - A| / max|A|`` accepted for the decoupled route
 SYMMETRY_TOL = 1e-12
 MARGIN = 1e-9           # stability margin, as railopt.analysis.stochastic.is_stable
+#: stop the gradient recursion once no later sample can reach the peak (exact; False: always to t_end)
+STOP_EARLY = True
 
 #: worker threads (environment RAILOPT_THREADS, default: the CPUs this process may use)
 THREADS = int(os.environ.get("RAILOPT_THREADS", 0)) or len(os.sched_getaffinity(0))
@@ -95,30 +97,36 @@ def _half_inputs(basis: Basis, acc: np.ndarray) -> tuple[np.ndarray, np.ndarray]
 def _run(A, B, Cs, Cg, basis: Basis, track: Track, tau, dt, acc, ksteps, integral, threads):
     """Kernels on a compact sub-population with one basis: ``(Y, info, peaks)``."""
     P = A.shape[0]
-    L = kernels.LANES
-    G = max(1, -(-P // L))
     ne, no = basis.eidx.shape[0], basis.oidx.shape[0]
     me, mo = basis.ieidx.shape[0], basis.ioidx.shape[0]
     pg = Cg.shape[1]
     Y = np.full((P, Cs.shape[1], Cs.shape[1]), np.inf)
     info = np.zeros(P, dtype=np.int64)
-    Phi_e = np.zeros((G, ne + me, ne + me, L))
-    Gam_e = np.zeros((G, ne + me, me, L))
-    Cg_e = np.zeros((G, pg, ne + me, L))
-    Phi_o = np.zeros((G, no + mo, no + mo, L))
-    Gam_o = np.zeros((G, no + mo, mo, L))
-    Cg_o = np.zeros((G, pg, no + mo, L))
+    pad = lambda k: -(-k // 16) * 16            # columns padded for the vectorised recursion
+    zoh = [np.zeros((P, ne + me, pad(ne + me))), np.zeros((P, ne + me, me)), np.zeros((P, pg, pad(ne + me))),
+           np.zeros((P, no + mo, pad(no + mo))), np.zeros((P, no + mo, mo)), np.zeros((P, pg, pad(no + mo)))]
+    decay = []
+    for nh, mh in ((ne, me), (no, mo)):
+        decay += [np.zeros((P, nh, nh)), np.zeros((P, nh, mh)), np.zeros((P, pg, mh)), np.zeros((P, pg))]
     run = np.ones(P, dtype=np.bool_)
     _parallel(kernels.phase_stochastic,
               (A, B, Cs, Cg, run, basis.eidx, basis.ew, basis.oidx, basis.ow,
                basis.ieidx, basis.iew, basis.ioidx, basis.iow,
                -1.0 / track.eps, noise_intensity(track), dt, ksteps, tau, integral, MARGIN,
-               Y, info, Phi_e, Gam_e, Cg_e, Phi_o, Gam_o, Cg_o), P, threads, chunk=L)
-    peaks = np.zeros((G * L, pg))
+               Y, info, *zoh, *decay), P, threads, chunk=8)
+    peaks = np.full((P, pg), np.nan)
+    steps = np.zeros(P, dtype=np.int64)
     if pg:
         acc_e, acc_o = _half_inputs(basis, acc)
-        _parallel(kernels.phase_gradient, (Phi_e, Gam_e, Cg_e, Phi_o, Gam_o, Cg_o, acc_e, acc_o, peaks), G, threads)
-    return Y, info, peaks[:P]
+        moving = np.flatnonzero(np.any(acc != 0, axis=1))
+        k_quiet = int(moving[-1]) + 1 if moving.size else 0
+        if not STOP_EARLY:
+            k_quiet = acc.shape[0]
+        _parallel(kernels.phase_gradient, (*zoh, acc_e, acc_o, *decay, k_quiet, info == kernels.OK, peaks, steps),
+                  P, threads, chunk=8)
+    last_run["gradient_steps"] = last_run.get("gradient_steps", 0) + int(steps.sum())
+    last_run["gradient_steps_full"] = last_run.get("gradient_steps_full", 0) + int((info == kernels.OK).sum()) * acc.shape[0]
+    return Y, info, peaks
 
 
 def fast_stats(sys: SSBatch, track: Track, tau: np.ndarray, stochastic_outputs: list[str],

@@ -27,9 +27,9 @@ For each half ``h`` with ``n`` states and ``m`` track inputs:
   ``Phi, Gamma`` (rows x, v; columns x, v and a), because each of the two
   sub-systems is closed under M (block-triangular structure).
 
-The gradient recursion runs over groups of ``LANES`` designs with the design
-index innermost, so the small matrix-vector products vectorise across designs.
-The kernels release the GIL and work on a range of designs (or groups), so
+The gradient recursion stops as soon as a Lyapunov-function bound shows that
+no later sample can reach the peak found so far (exact, see
+:func:`phase_gradient`).  The kernels release the GIL and work on a range of designs (or groups), so
 that the caller spreads a population over threads.
 """
 from __future__ import annotations
@@ -37,12 +37,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .expm import expm
+from .expm import expm, solve
 from .lapack import from_f, schur_f, to_f, trsyl_f
 
-__all__ = ["LANES", "phase_stochastic", "phase_gradient", "refine_peak_1d"]
-
-LANES = 8
+__all__ = ["phase_stochastic", "phase_gradient", "refine_peak_1d"]
 
 #: info codes
 OK, SCHUR_FAILED, SYLVESTER_FAILED, UNSTABLE, SKIPPED, NONFINITE = 0, 1, 2, 3, 4, 5
@@ -229,11 +227,58 @@ def _sylvester(Tf1f, Uf1, Tf2f, Uf2, Q):
         return np.zeros((n1, n2)), 0
     Cp = -_mm(_mm(_t(Uf1), Q), Uf2)
     cf = to_f(Cp)
-    scale, info = trsyl_f(True, Tf1f, Tf2f, cf)
+    scale, info = trsyl_f(False, True, Tf1f, Tf2f, cf)
     Xp = from_f(cf)
     if scale != 1.0:
         Xp = Xp / scale
     return Xp, info
+
+
+@njit(cache=True, nogil=True)
+def _decay_data(Ah, Bh, T, U, Cg):
+    """Data of the gradient stopping test for one half (outputs ``Cg`` on ``[x; v]``).
+
+    ``P`` solves ``A^T P + P A = -I``, so ``V(e) = e^T P e`` never grows along
+    ``e' = A e``; with constant track velocity ``v`` the deviation from the
+    steady state ``x_ss = S v`` (``S = -A^-1 B``) obeys exactly that, and
+    ``|c^T e| <= sqrt(c^T P^-1 c) sqrt(V(e))`` (Cauchy–Schwarz in the P norm)
+    bounds every later output.  Returns ``(P, S, M, g)``: ``y_ss = M v``,
+    ``g_o = c_o^T P^-1 c_o``; ``g`` is ``inf`` where ``P`` is not usable.
+    """
+    n = Ah.shape[0]
+    m = Bh.shape[1]
+    p = Cg.shape[0]
+    P = np.zeros((n, n))
+    S = np.zeros((n, m))
+    M = np.zeros((p, m))
+    g = np.zeros(p)
+    if n == 0:
+        for o in range(p):
+            for c in range(m):
+                M[o, c] = Cg[o, c]
+        return P, S, M, g
+    Tf = to_f(T)
+    cf = to_f(-np.eye(n))
+    scale, info = trsyl_f(True, False, Tf, Tf, cf)          # T^T X + X T = -I
+    Xp = from_f(cf) / scale
+    P = _mm(_mm(U, 0.5 * (Xp + _t(Xp))), _t(U))
+    S = -solve(Ah, Bh)
+    Cx = np.ascontiguousarray(Cg[:, :n])
+    M = _mm(Cx, S) + Cg[:, n:]
+    W = solve(P, _t(Cx))                                     # P^-1 c_o in the columns
+    ok = info == 0
+    for o in range(p):
+        acc = 0.0
+        for i in range(n):
+            acc += Cx[o, i] * W[i, o]
+            if not (P[i, i] > 0.0):
+                ok = False
+        g[o] = acc
+        if not (acc >= 0.0) or not np.isfinite(acc):
+            ok = False
+    if not ok:
+        g[:] = np.inf
+    return P, S, M, g
 
 
 @njit(cache=True, nogil=True)
@@ -354,12 +399,13 @@ def _filtered_a(Ah, Bh, a):
 @njit(cache=True, nogil=True)
 def phase_stochastic(A, B, Cs, Cg, run, eidx, ew, oidx, ow, ieidx, iew, ioidx, iow,
                      a, q, dt, ksteps, tau, integral, margin,
-                     Y, info, Phi_e, Gam_e, Cg_e, Phi_o, Gam_o, Cg_o, lo, hi):
+                     Y, info, Phi_e, Gam_e, Cg_e, Phi_o, Gam_o, Cg_o,
+                     P_e, S_e, M_e, g_e, P_o, S_o, M_o, g_o, lo, hi):
     """Covariances ``Y`` of the stochastic outputs and the ZOH data of the gradient, designs ``lo:hi``.
 
     ``Cs``, ``Cg``: output rows on ``[x; v]`` (``n + 4`` columns).  Fills ``Y``
-    (P, ps, ps), ``info`` (0 ok) and the interleaved gradient arrays
-    ``Phi_h`` (G, n_h + m_h, n_h + m_h, LANES), ``Gam_h``, ``Cg_h``.
+    (P, ps, ps), ``info`` (0 ok), the gradient arrays ``Phi_h`` (P, n_h + m_h,
+    n_h + m_h), ``Gam_h``, ``Cg_h`` and the stopping data of :func:`_decay_data`.
     """
     P = A.shape[0]
     n = A.shape[1]
@@ -431,47 +477,48 @@ def phase_stochastic(A, B, Cs, Cg, run, eidx, ew, oidx, ow, ieidx, iew, ioidx, i
             W = _mm(_mm(Cse, Xeo), _t(Cso))
             Z += W + _t(W) + _mm(_mm(Cso, Xoo), _t(Cso))
         Y[d] = 0.5 * (Z + Z.T)
-        # gradient data, interleaved (design innermost)
-        g = d // LANES
-        l = d % LANES
+        # gradient data
         Cge = _rows_transform(Cgd, n, eidx, ew, ieidx, iew)
         Cgo = _rows_transform(Cgd, n, oidx, ow, ioidx, iow)
-        Phi_e[g, :, :, l] = Phe
-        Gam_e[g, :, :, l] = Gae
-        Cg_e[g, :, :, l] = Cge
-        Phi_o[g, :, :, l] = Pho
-        Gam_o[g, :, :, l] = Gao
-        Cg_o[g, :, :, l] = Cgo
+        Phi_e[d, :, :ne + me] = Phe
+        Gam_e[d] = Gae
+        Cg_e[d, :, :ne + me] = Cge
+        Phi_o[d, :, :no + mo] = Pho
+        Gam_o[d] = Gao
+        Cg_o[d, :, :no + mo] = Cgo
+        P_e[d], S_e[d], M_e[d], g_e[d] = _decay_data(Ae, Be, Te, Ue, Cge)
+        P_o[d], S_o[d], M_o[d], g_o[d] = _decay_data(Ao, Bo, To, Uo, Cgo)
         info[d] = OK
 
 
 @njit(cache=True, nogil=True, fastmath=True)
-def _step(Phi, Gam, z, acc, out):
-    """``out = Phi z + Gam acc`` for one group (last axis: the LANES designs)."""
+def _step(Phi, Gam, z, acc, out, quiet):
+    """``out = Phi z + Gam acc`` (one design, one half).
+
+    ``Phi`` has its columns padded with zeros to a multiple of 16 (and ``z``,
+    ``out`` their length), so that the dot products run in vector registers.
+    """
     n = Phi.shape[0]
+    w = Phi.shape[1]
     m = Gam.shape[1]
     for i in range(n):
-        for l in range(LANES):
-            out[i, l] = 0.0
-        for c in range(m):
-            ac = acc[c]
-            if ac != 0.0:
-                for l in range(LANES):
-                    out[i, l] += Gam[i, c, l] * ac
-        for j in range(n):
-            for l in range(LANES):
-                out[i, l] += Phi[i, j, l] * z[j, l]
+        s = 0.0
+        for j in range(w):
+            s += Phi[i, j] * z[j]
+        if not quiet:
+            for c in range(m):
+                s += Gam[i, c] * acc[c]
+        out[i] = s
 
 
 @njit(cache=True, nogil=True, fastmath=True)
-def _outputs(Cg, z, out, k):
-    """``out[k] += Cg z`` for one group."""
-    p = Cg.shape[0]
-    n = Cg.shape[1]
-    for o in range(p):
-        for j in range(n):
-            for l in range(LANES):
-                out[k, o, l] += Cg[o, j, l] * z[j, l]
+def _outputs(Cg, z, out):
+    """``out += Cg z``."""
+    for o in range(Cg.shape[0]):
+        s = 0.0
+        for j in range(Cg.shape[1]):
+            s += Cg[o, j] * z[j]
+        out[o] += s
 
 
 @njit(cache=True, nogil=True)
@@ -495,37 +542,108 @@ def refine_peak_1d(ay):
 
 
 @njit(cache=True, nogil=True)
-def phase_gradient(Phi_e, Gam_e, Cg_e, Phi_o, Gam_o, Cg_o, acc_e, acc_o, peaks, lo, hi):
-    """Gradient peaks of every output row, ``peaks`` (G * LANES, p), groups ``lo:hi``, exact ZOH recursion."""
-    G = Phi_e.shape[0]
+def _energy(P, S, z, n):
+    """``V = e^T P e`` with ``e = x - S v`` for one half (``z = [x; v]``)."""
+    m = S.shape[1]
+    e = np.empty(n)
+    for i in range(n):
+        acc = z[i]
+        for c in range(m):
+            acc -= S[i, c] * z[n + c]
+        e[i] = acc
+    V = 0.0
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += P[i, j] * e[j]
+        V += e[i] * acc
+    return max(V, 0.0)
+
+
+@njit(cache=True, nogil=True)
+def _steady(M, z, n, o):
+    acc = 0.0
+    for c in range(M.shape[1]):
+        acc += M[o, c] * z[n + c]
+    return acc
+
+
+@njit(cache=True, nogil=True)
+def phase_gradient(Phi_e, Gam_e, Cg_e, Phi_o, Gam_o, Cg_o, acc_e, acc_o,
+                   P_e, S_e, M_e, g_e, P_o, S_o, M_o, g_o, k_quiet, run, peaks, steps, lo, hi):
+    """Gradient peaks of every output row, ``peaks`` (P, p), designs ``lo:hi``, exact ZOH recursion.
+
+    From step ``k_quiet`` on the track acceleration is zero; every ``CHECK``
+    steps the recursion stops once, for every output, the bound
+    ``|y_ss| + sum_h sqrt(g_h V_h)`` on all later samples (:func:`_decay_data`)
+    is below the largest sample so far and the sample after it is known, so
+    the peak and its parabola are those of the full record.  ``steps[d]``
+    receives the number of steps taken.
+    """
     p = Cg_e.shape[1]
     N = acc_e.shape[0]
-    ne = Phi_e.shape[1]
-    no = Phi_o.shape[1]
-    L = LANES
-    for g in range(lo, min(hi, G)):
-        ze = np.zeros((ne, L))
-        zo = np.zeros((no, L))
-        we = np.empty((ne, L))
-        wo = np.empty((no, L))
-        y = np.zeros((N, p, L))
-        Phe = Phi_e[g]
-        Gae = Gam_e[g]
-        Cge = Cg_e[g]
-        Pho = Phi_o[g]
-        Gao = Gam_o[g]
-        Cgo = Cg_o[g]
+    ne = Phi_e.shape[2]          # padded widths
+    no = Phi_o.shape[2] if Phi_o.shape[1] > 0 else 0
+    nxe = P_e.shape[1]
+    nxo = P_o.shape[1]
+    CHECK = 16
+    y = np.zeros((N, p))
+    yk = np.zeros(p)
+    best = np.zeros(p)
+    kbest = np.zeros(p, dtype=np.int64)
+    ze = np.zeros(ne)
+    zo = np.zeros(no)
+    we = np.zeros(ne)
+    wo = np.zeros(no)
+    ay = np.empty(N)
+    for d in range(lo, min(hi, Phi_e.shape[0])):
+        if not run[d]:
+            continue
+        ze[:] = 0.0
+        zo[:] = 0.0
+        we[:] = 0.0
+        wo[:] = 0.0
+        best[:] = 0.0
+        kbest[:] = 0
+        Phe, Gae, Cge = Phi_e[d], Gam_e[d], Cg_e[d]
+        Pho, Gao, Cgo = Phi_o[d], Gam_o[d], Cg_o[d]
+        last = N - 1
         for k in range(N):
-            _outputs(Cge, ze, y, k)
-            _step(Phe, Gae, ze, acc_e[k], we)
+            yk[:] = 0.0
+            _outputs(Cge, ze, yk)
+            if no > 0:
+                _outputs(Cgo, zo, yk)
+            for o in range(p):
+                y[k, o] = yk[o]
+                v = abs(yk[o])
+                if v > best[o]:
+                    best[o] = v
+                    kbest[o] = k
+            if k >= k_quiet and (k - k_quiet) % CHECK == 0 and k < N - 1:
+                Ve = _energy(P_e[d], S_e[d], ze, nxe) if nxe > 0 else 0.0
+                Vo = _energy(P_o[d], S_o[d], zo, nxo) if nxo > 0 else 0.0
+                done = True
+                for o in range(p):
+                    bound = _steady(M_e[d], ze, nxe, o)
+                    if no > 0:
+                        bound += _steady(M_o[d], zo, nxo, o)
+                    bound = abs(bound) + np.sqrt(g_e[d, o] * Ve)
+                    if no > 0:
+                        bound += np.sqrt(g_o[d, o] * Vo)
+                    if not (k >= kbest[o] + 1 and (bound * (1.0 + 1e-6) < best[o] or bound == 0.0)):
+                        done = False
+                        break
+                if done:
+                    last = k
+                    break
+            quiet = k >= k_quiet
+            _step(Phe, Gae, ze, acc_e[k], we, quiet)
             ze, we = we, ze
             if no > 0:
-                _outputs(Cgo, zo, y, k)
-                _step(Pho, Gao, zo, acc_o[k], wo)
+                _step(Pho, Gao, zo, acc_o[k], wo, quiet)
                 zo, wo = wo, zo
-        ay = np.empty(N)
+        steps[d] = last + 1
         for o in range(p):
-            for l in range(L):
-                for k in range(N):
-                    ay[k] = abs(y[k, o, l])
-                peaks[g * L + l, o] = refine_peak_1d(ay)
+            for k in range(last + 1):
+                ay[k] = abs(y[k, o])
+            peaks[d, o] = refine_peak_1d(ay[:last + 1])

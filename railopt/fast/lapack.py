@@ -79,10 +79,10 @@ def schur_f(af, vsf, wr, wi, work):
 
 
 @njit(cache=True, nogil=True)
-def trsyl_f(tranb, af, bf, cf):
-    """Solve ``A X + X op(B) = scale C`` for quasi-triangular ``A``, ``B`` (column-major), ``X`` over ``cf``.
+def trsyl_f(trana, tranb, af, bf, cf):
+    """Solve ``op(A) X + X op(B) = scale C`` for quasi-triangular ``A``, ``B`` (column-major), ``X`` over ``cf``.
 
-    ``tranb`` True: ``op(B) = B^T``.  Returns ``(scale, info)``.
+    ``trana``/``tranb`` True: ``op(M) = M^T``.  Returns ``(scale, info)``.
     """
     m = af.shape[0]
     n = bf.shape[0]
@@ -92,7 +92,7 @@ def trsyl_f(tranb, af, bf, cf):
     ints[2] = n
     ints[3] = 0
     flags = np.empty(2, dtype=np.int8)
-    flags[0] = _N
+    flags[0] = _T if trana else _N
     flags[1] = _T if tranb else _N
     scale = np.zeros(1)
     lda = np.empty(3, dtype=np.int32)
