@@ -179,15 +179,20 @@ def bench_study(name: str, fallback: str, designs: int, reps: int, seed: int, pe
     t_naive = time.perf_counter() - t0
     fast, t_fast, t_fast_med = time_fast(study, X, reps)
     diff = rel_diff(fast, naive)
-    cl = build(study.design_values(X[:1]), study.config)
+    cl = build(study.design_values(X), study.config)
     n = cl.sys.nstates + 4                                                 # with the track low-pass
+    from railopt.fast.evaluator import fast_stats
+    fast_stats(cl.sys, study.config.track, indices._tau(cl), indices.STOCHASTIC_OUTPUTS, indices.GRADIENT_OUTPUTS)
+    info = dict(last_run)
     fast_dps, naive_dps = designs / t_fast, designs / t_naive
     flop_fraction = fast_dps * 34 * n ** 3 / peak
     worst = max(v for k, v in diff.items() if k != "stable_mismatch")
     if diff["stable_mismatch"]:
         worst = float("inf")
-    print(f"\n{name}: {designs} random designs, n = {n} states (halves {last_run.get('halves')}, "
-          f"{last_run.get('decoupled', 0)} of the warm-up designs decoupled), {int(fast['stable'].sum())} stable")
+    print(f"\n{name}: {designs} random designs, {int(fast['stable'].sum())} stable; n = {n} states with the track "
+          f"filter; bounce/pitch halves of {info['halves'][0]} + {info['halves'][1]} states (+ filter) for "
+          f"{info['decoupled']} designs, full model for {info['full']}; gradient recursion "
+          f"{info['gradient_steps'] / max(info['gradient_steps_full'], 1):.0%} of the steps to t_end")
     print(f"  naive (per design, SciPy)  : {naive_dps:10.1f} designs/s  ({t_naive:.2f} s)")
     print(f"  railopt batched evaluator  : {fast_dps:10.1f} designs/s  (best of {reps}: {t_fast:.3f} s, "
           f"median {t_fast_med:.3f} s; warm-up {warm:.2f} s)")

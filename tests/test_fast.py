@@ -263,3 +263,17 @@ def test_small_population_uses_reference_and_env_switch(monkeypatch):
     assert fe.last_run["designs"] == 10
     with pytest.raises(ValueError, match="allowed"):
         indices.evaluate(v, st.config, method="lyapunov")
+
+
+def test_early_stop_gives_the_full_record_peaks(monkeypatch):
+    """The gradient recursion stops early (Lyapunov bound) without changing a single peak."""
+    st = load_study(CONFIGS / "local_cf_s2.yaml")
+    cl = build(st.design_values(random_designs(st, 16, 9)), st.config)
+    tau = indices._tau(cl)
+    _, short, _ = fe.fast_stats(cl.sys, st.config.track, tau, STOCHASTIC_OUTPUTS, GRADIENT_OUTPUTS)
+    taken, full_steps = fe.last_run["gradient_steps"], fe.last_run["gradient_steps_full"]
+    monkeypatch.setattr(fe, "STOP_EARLY", False)
+    _, full, _ = fe.fast_stats(cl.sys, st.config.track, tau, STOCHASTIC_OUTPUTS, GRADIENT_OUTPUTS)
+    assert fe.last_run["gradient_steps"] == full_steps
+    assert taken < 0.8 * full_steps
+    np.testing.assert_array_equal(short, full)

@@ -9,6 +9,9 @@ same time grid), organised for speed:
 * the track low-pass treated as a cascade (no Schur step for its states);
 * one matrix exponential per half and design for both the delayed-input terms
   and the zero-order hold of the gradient;
+* each design balanced by an exact diagonal similarity (powers of 2);
+* the gradient recursion stopped as soon as a Lyapunov-function bound proves
+  that no later sample can reach the peak (same peak, same parabola);
 * compiled loops over the population (:mod:`.kernels`), in parallel threads,
   with LAPACK ``dgees``/``dtrsyl`` for the Schur and Sylvester steps;
 * gradient outputs that are identical for the whole population (F_a = F_c
@@ -38,6 +41,7 @@ STOP_EARLY = True
 #: worker threads (environment RAILOPT_THREADS, default: the CPUs this process may use)
 THREADS = int(os.environ.get("RAILOPT_THREADS", 0)) or len(os.sched_getaffinity(0))
 _POOL: ThreadPoolExecutor | None = None
+_POOL_PID = 0
 
 #: diagnostics of the last call (designs per route), for tests and the benchmark
 last_run: dict = {}
@@ -67,10 +71,11 @@ def _unique_rows(Cg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def pool() -> ThreadPoolExecutor:
-    """The shared worker threads (created on first use)."""
-    global _POOL
-    if _POOL is None:
+    """The shared worker threads (created on first use, and again in a forked child process)."""
+    global _POOL, _POOL_PID
+    if _POOL is None or _POOL_PID != os.getpid():
         _POOL = ThreadPoolExecutor(max_workers=THREADS, thread_name_prefix="railopt-fast")
+        _POOL_PID = os.getpid()
     return _POOL
 
 
