@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["expm", "expm_qt", "solve", "solve_qt"]
+__all__ = ["expm", "solve"]
 
 _THETA = np.array([1.495585217958292e-2, 2.539398330063230e-1, 9.504178996162932e-1,
                    2.097847961257068e0, 5.371920351148152e0])
@@ -142,87 +142,3 @@ def expm(A):
         R = _mm(R, R)
     return R
 
-
-# ---------------------------------------------------------------------------------------------
-# upper quasi-triangular matrices (real Schur form: 1x1 and 2x2 diagonal blocks)
-# ---------------------------------------------------------------------------------------------
-@njit(cache=True, nogil=True, fastmath=False)
-def _mm_qt(A, B):
-    """Product of two upper quasi-triangular matrices with the same block structure (about n^3/6 MACs).
-
-    Such products keep the structure (2x2 blocks never overlap), so only the
-    entries ``j >= i - 1`` are formed and the sum runs over ``i - 1 <= k <= j + 1``.
-    """
-    n = A.shape[0]
-    C = np.zeros((n, n))
-    for i in range(n):
-        k0 = max(i - 1, 0)
-        for j in range(k0, n):
-            k1 = min(j + 1, n - 1)
-            s = 0.0
-            for k in range(k0, k1 + 1):
-                s += A[i, k] * B[k, j]
-            C[i, j] = s
-    return C
-
-
-@njit(cache=True, nogil=True)
-def solve_qt(M, R):
-    """``M^-1 R`` for upper quasi-triangular ``M`` (block back substitution, 2x2 blocks where M[i+1, i] != 0)."""
-    n = M.shape[0]
-    m = R.shape[1]
-    X = R.copy()
-    i = n - 1
-    while i >= 0:
-        if i > 0 and M[i, i - 1] != 0.0:             # 2x2 block rows i-1, i
-            a, b, c, d = M[i - 1, i - 1], M[i - 1, i], M[i, i - 1], M[i, i]
-            det = a * d - b * c
-            for col in range(m):
-                r0 = X[i - 1, col]
-                r1 = X[i, col]
-                for k in range(i + 1, n):
-                    r0 -= M[i - 1, k] * X[k, col]
-                    r1 -= M[i, k] * X[k, col]
-                X[i - 1, col] = (d * r0 - b * r1) / det
-                X[i, col] = (a * r1 - c * r0) / det
-            i -= 2
-        else:
-            for col in range(m):
-                r = X[i, col]
-                for k in range(i + 1, n):
-                    r -= M[i, k] * X[k, col]
-                X[i, col] = r / M[i, i]
-            i -= 1
-    return X
-
-
-@njit(cache=True, nogil=True)
-def expm_qt(A):
-    """``e^A`` of an upper quasi-triangular matrix (Padé 13 with scaling and squaring, Higham 2005).
-
-    Every power, the Padé polynomials, the solve and the squarings keep the
-    quasi-triangular structure, which makes this about five times cheaper
-    than :func:`expm` on the same size.
-    """
-    n = A.shape[0]
-    if n == 0:
-        return np.zeros((0, 0))
-    nrm = _norm1(A)
-    s = 0
-    if nrm > _THETA[4]:
-        s = max(0, int(math.ceil(math.log2(nrm / _THETA[4]))))
-    X = A * (0.5 ** s)
-    b = _B13
-    ident = np.eye(n)
-    A2 = _mm_qt(X, X)
-    A4 = _mm_qt(A2, A2)
-    A6 = _mm_qt(A2, A4)
-    W1 = b[13] * A6 + b[11] * A4 + b[9] * A2
-    W2 = b[7] * A6 + b[5] * A4 + b[3] * A2 + b[1] * ident
-    U = _mm_qt(X, _mm_qt(A6, W1) + W2)
-    Z1 = b[12] * A6 + b[10] * A4 + b[8] * A2
-    V = _mm_qt(A6, Z1) + b[6] * A6 + b[4] * A4 + b[2] * A2 + b[0] * ident
-    R = solve_qt(V - U, V + U)
-    for _ in range(s):
-        R = _mm_qt(R, R)
-    return R
