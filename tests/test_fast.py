@@ -23,7 +23,7 @@ from railopt.fast.expm import expm, solve
 from railopt.fast.lapack import from_f, schur_f, to_f, trsyl_f
 from railopt.fast.symmetry import find_mirror, mirror_residual
 from railopt.linear import SSBatch
-from railopt.study import load_study
+from railopt.study import load_study, parse_study
 from railopt.system import build
 from railopt.track import Track
 from railopt.vehicle import delays
@@ -122,6 +122,21 @@ def test_fast_indices_match_reference(name):
     ref = indices.evaluate(v, st.config, method="reference")
     assert fast["stable"].all()
     assert max_rel(fast, ref) < TOL
+
+
+def test_electromechanical_actuator_and_lqg():
+    """Actuator states decouple like the rest; the LQG loop (no exact mirror) takes the full model."""
+    em = parse_study({"name": "x", "layout": {"type": "S2"}, "strategy": {"type": "modal_skyhook"},
+                      "actuator": {"type": "electromechanical"},
+                      "free": {"strategy.K_b": {"min": 1e3, "max": 2e5}, "strategy.K_rho": {"min": 1e3, "max": 2e5}}},
+                     "em.yaml")
+    lqg = load_study(CONFIGS / "lqg_s0.yaml")
+    for st, decoupled in ((em, True), (lqg, False)):
+        v = st.design_values(random_designs(st, 8, 1))
+        fast = indices.evaluate(v, st.config, "fast")
+        assert (fe.last_run["decoupled"] == 8) == decoupled
+        ref = indices.evaluate(v, st.config, "reference")
+        assert max_rel(fast, ref) < TOL
 
 
 def test_decoupled_equals_full_model():

@@ -84,9 +84,10 @@ def indices_from_stats(Y: np.ndarray, peak: np.ndarray, c_p: np.ndarray, ok: np.
     out["J3c_kN"] = np.maximum(*Fc) / 1e3
     out["J3ac_kN"] = np.maximum(*Fa) / 1e3
     out["J3_kN"] = out["J3c_kN"]
-    out["J4_W"] = cov("Fa1", "zDdot1") + cov("Fa2", "zDdot2")
-    out["Ps_W"] = cov("Fs1", "zDdot1") + cov("Fs2", "zDdot2")
-    out["Pp_W"] = c_p * sum(var(f"epdot{j}") for j in range(1, 5))
+    with np.errstate(invalid="ignore"):          # unstable rows (inf) are replaced by NaN below
+        out["J4_W"] = cov("Fa1", "zDdot1") + cov("Fa2", "zDdot2")
+        out["Ps_W"] = cov("Fs1", "zDdot1") + cov("Fs2", "zDdot2")
+        out["Pp_W"] = c_p * sum(var(f"epdot{j}") for j in range(1, 5))
     for i in (1, 2):
         out[f"sigmaD{i}_mm"] = 1e3 * sig[f"zD{i}"]
         out[f"peakD{i}_mm"] = 1e3 * peak[:, gx[f"zD{i}"]]
