@@ -195,7 +195,7 @@ def bench_study(name: str, fallback: str, designs: int, reps: int, seed: int, pe
           f"{info['gradient_steps'] / max(info['gradient_steps_full'], 1):.0%} of the steps to t_end")
     print(f"  naive (per design, SciPy)  : {naive_dps:10.1f} designs/s  ({t_naive:.2f} s)")
     print(f"  railopt batched evaluator  : {fast_dps:10.1f} designs/s  (best of {reps}: {t_fast:.3f} s, "
-          f"median {t_fast_med:.3f} s; warm-up {warm:.2f} s)")
+          f"median {t_fast_med:.3f} s; warm-up {warm:.2f} s, compiling the kernels if the cache is cold)")
     print(f"  ratio fast/naive           : {fast_dps / naive_dps:10.1f}")
     print(f"  flop-count limit           : {peak / (34 * n ** 3):10.0f} designs/s at 34 n^3 per solve "
           f"and {peak / 1e9:.1f} GFlop/s dgemm -> fraction {flop_fraction:.4f}")
