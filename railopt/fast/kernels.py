@@ -1,4 +1,4 @@
-"""Compiled kernels of the fast evaluator (numba, parallel over the population).
+"""Compiled kernels of the fast evaluator (numba; the caller runs them on threads over the population).
 
 The closed loop of one design, ``x' = A x + B v`` with ``v`` the track
 velocities at the four wheelsets, is handled in an orthogonal basis that the
@@ -29,8 +29,9 @@ For each half ``h`` with ``n`` states and ``m`` track inputs:
 
 The gradient recursion stops as soon as a Lyapunov-function bound shows that
 no later sample can reach the peak found so far (exact, see
-:func:`phase_gradient`).  The kernels release the GIL and work on a range of designs (or groups), so
-that the caller spreads a population over threads.
+:func:`phase_gradient`).  Each design is first balanced by an exact diagonal
+similarity (:func:`_balance`).  The kernels release the GIL and work on a
+range of designs, so that the caller spreads a population over threads.
 """
 from __future__ import annotations
 
