@@ -154,6 +154,33 @@ def append(*blocks: SSBatch) -> SSBatch:
                    sum((b.outputs for b in blocks), ()))
 
 
+def _loop_inverse(M: np.ndarray) -> np.ndarray:
+    """``(I - M)^-1`` for a batch; exact finite series when ``M`` is structurally nilpotent.
+
+    Wiring without algebraic loops gives a nilpotent ``M = D K`` (a signal path
+    through direct feedthroughs never returns to its start), so
+    ``(I - M)^-1 = I + M + ... + M^(r-1)`` with no inversion at all.
+    """
+    ny = M.shape[1]
+    eye = np.eye(ny)
+    pattern = np.any(M != 0, axis=0)
+    power, r = pattern.copy(), 1
+    while power.any() and r <= ny:
+        power = (power.astype(np.int64) @ pattern.astype(np.int64)) > 0
+        r += 1
+    if not power.any():
+        L = eye + M if r > 1 else np.broadcast_to(eye, M.shape).copy()
+        Mk = M
+        for _ in range(r - 2):
+            Mk = Mk @ M
+            L = L + Mk
+        return L
+    try:
+        return np.linalg.inv(eye - M)
+    except np.linalg.LinAlgError:
+        raise ValueError("connect: ill-posed algebraic loop (I - D K singular)") from None
+
+
 def connect(blocks: Sequence[SSBatch],
             connections: Mapping[str, Mapping[str, float] | str],
             inputs: Mapping[str, Mapping[str, float] | str] | Sequence[str],
@@ -201,11 +228,7 @@ def connect(blocks: Sequence[SSBatch],
     S = np.zeros((len(outputs), ny))
     for i, name in enumerate(outputs):
         S[i, _index(sys.outputs, name, "block output")] = 1.0
-    Lmat = np.eye(ny) - sys.D @ K
-    try:
-        L = np.linalg.inv(Lmat)
-    except np.linalg.LinAlgError:
-        raise ValueError("connect: ill-posed algebraic loop (I - D K singular)") from None
+    L = _loop_inverse(sys.D @ K)
     LC = L @ sys.C
     LDE = L @ (sys.D @ E)
     A = sys.A + sys.B @ (K @ LC)

@@ -98,7 +98,6 @@ def test_delayed_input_covariance_closed_form_both_routes():
     np.testing.assert_allclose(Ys[0], ref, rtol=2e-3, atol=2e-3 * np.abs(ref).max())
 
 
-@pytest.mark.xfail(strict=True, reason="stochastic.delay_terms assumes tau sorted ascending (bug report, issue 2)")
 def test_covariance_does_not_depend_on_the_order_of_the_wheelsets():
     """Same physics with the inputs listed in another order: delays need not be sorted."""
     track = Track(eps=0.05)

@@ -59,17 +59,23 @@ def balance(A: np.ndarray) -> np.ndarray:
 
 
 def delay_terms(A: np.ndarray, B: np.ndarray, tau: np.ndarray, q: float) -> np.ndarray:
-    """Right-hand side ``Q`` of Eq. 3.99 for a batch (``A P + P A^T + Q = 0``)."""
+    """Right-hand side ``Q`` of Eq. 3.99 for a batch (``A P + P A^T + Q = 0``).
+
+    For each pair of inputs the one that sees the track first (smaller delay)
+    is propagated over the delay difference: ``e^{A |tau_j - tau_i|} b_lead b_lag^T``,
+    so the wheelsets may be given in any order.
+    """
     tau = np.asarray(tau, dtype=float)
     Q = np.einsum("pik,pjk->pij", B, B)
     cache: dict[float, np.ndarray] = {}
     for j in range(B.shape[2]):
         for i in range(j):
-            d = round(float(tau[j] - tau[i]), 12)
+            lead, lag = (i, j) if tau[i] <= tau[j] else (j, i)
+            d = round(float(tau[lag] - tau[lead]), 12)
             if d not in cache:
                 cache[d] = sla.expm(A * d)
-            phib = np.einsum("pkl,pl->pk", cache[d], B[:, :, i])
-            cross = phib[:, :, None] * B[:, None, :, j]
+            phib = np.einsum("pkl,pl->pk", cache[d], B[:, :, lead])
+            cross = phib[:, :, None] * B[:, None, :, lag]
             Q += cross + np.swapaxes(cross, 1, 2)
     return q * Q
 
