@@ -21,7 +21,10 @@ app = typer.Typer(no_args_is_help=True, add_completion=False,
 
 
 class Method(str, Enum):
+    """Stochastic route: covariance (Lyapunov, compiled kernels for populations), reference
+    (Lyapunov, plain SciPy), frequency (frequency-domain integration, the independent check)."""
     covariance = "covariance"
+    reference = "reference"
     frequency = "frequency"
 
 
