@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .linear import SSBatch, append, connect, rename
+from .linear import SSBatch, append, connect
 from .networks import ParamSpec
 
 __all__ = ["EM_KEYS", "ACTUATOR_DIR", "load_defaults", "ELECTROMECHANICAL_PARAMS", "motor_screw", "pi_controller",

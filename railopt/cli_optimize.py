@@ -7,7 +7,6 @@ exits 0 within tolerance and 1 outside, with a one-line reason.
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 from typing import Annotated, Optional
 

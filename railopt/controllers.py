@@ -37,7 +37,7 @@ from typing import Callable
 import numpy as np
 import scipy.linalg as sla
 
-from .linear import SSBatch, append, connect, rename, static_gain
+from .linear import SSBatch, append, connect, static_gain
 from .networks import ParamSpec
 
 __all__ = ["StrategySpec", "STRATEGIES", "ActuatorSpec", "ACTUATORS", "butterworth_hpf", "complementary_lpf",

@@ -206,7 +206,6 @@ def connect(blocks: Sequence[SSBatch],
     ``D_cl = S L D E`` with ``S`` selecting the exposed outputs.
     """
     sys = append(*blocks)
-    P = sys.size
     nu, ny = len(sys.inputs), len(sys.outputs)
     K = np.zeros((nu, ny))
     for dest, srcs in connections.items():

@@ -25,7 +25,7 @@ import copy
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, ClassVar, Mapping
 
 import numpy as np
 import yaml
@@ -107,6 +107,8 @@ class Study:
     description: str = ""
     constraints: Mapping[str, Any] = field(default_factory=dict)
     reference: Mapping[str, Any] = field(default_factory=dict)
+    #: objective name -> index column (a lateral study has its own)
+    objective_map: ClassVar[Mapping[str, str]] = OBJECTIVES
 
     def design_values(self, X: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Flat value dict for a population: fixed values, then the free ones from ``X`` (P x k)."""
@@ -122,7 +124,7 @@ class Study:
     @property
     def objective_columns(self) -> list[str]:
         """Index-table columns the optimiser minimises, in objective order."""
-        return [OBJECTIVES[o] for o in self.objectives]
+        return [self.objective_map.get(o, o) for o in self.objectives]
 
     @property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:

@@ -31,7 +31,7 @@ from railopt.plots import build_report, load_results, plot_design, plot_modes, p
 from railopt.plots.common import trapz
 from railopt.plots.gains import gain_responses
 from railopt.plots.results import Design, ResultsError, s0_reference
-from railopt.study import load_study, parse_study
+from railopt.study import load_study
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 TEST_STRATEGY = "test_skyhook"

@@ -1,5 +1,4 @@
 """Calibration targets of the reference vehicle (PARAMETERS.md), with their stated tolerances."""
-import numpy as np
 import pytest
 
 from railopt.analysis.indices import evaluate

@@ -98,7 +98,7 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
 def _kernel_py(Phi, Gam, Cy, Dy, Cn, kappa, U, n_warm, n_batch, batch_len, pa, pb, store):
     """Reference implementation of :func:`_kernel` (same arguments; used when numba is missing)."""
     P, n = Phi.shape[0], Phi.shape[1]
-    p, mu = Cy.shape[1], U.shape[1]
+    p = Cy.shape[1]
     nsteps = n_warm + n_batch * batch_len
     mom = np.zeros((P, max(n_batch, 1), p + len(pa)))
     ys = np.zeros((P, nsteps if store else 1, p))

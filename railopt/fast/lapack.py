@@ -11,7 +11,6 @@ buffer ``buf`` holding ``M.T`` is ``M`` to LAPACK.
 """
 from __future__ import annotations
 
-import ctypes
 
 import llvmlite.binding as llvm
 import numpy as np

@@ -35,7 +35,7 @@ import scipy.linalg as sla
 
 from ..analysis.stochastic import delay_terms, is_stable
 from ..linear import SSBatch, connect
-from .model import CURVE_INPUTS, IRREGULARITY_INPUTS
+from .model import CURVE_INPUTS
 
 __all__ = ["LateralTrack", "Curve", "irregularity_filter", "noise_intensity", "velocity_psd", "covariance",
            "spectral", "frequency_grid", "curve_profile", "simulate_curve", "steady_curve", "wheelset_delays"]

@@ -23,14 +23,12 @@ Every problem is one ``StudyError(file, key, message)`` naming what is allowed.
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
-
-import numpy as np
+from typing import ClassVar, Mapping
 
 from ..networks import NetworkError, ParamSpec, parse_network
-from ..study import (VEHICLE_DIR, FreeParam, Optimizer, StudyError, _mapping, _num, _read_yaml, _unknown)
+from ..study import (VEHICLE_DIR, FreeParam, Optimizer, Study, StudyError, _mapping, _num, _read_yaml, _unknown)
 from .config import LateralConfig, Speeds
 from .evaluate import INDEX_COLUMNS, OBJECTIVES
 from .model import LATERAL_KEYS, NETWORKS, STRATEGIES, ZERO_OK
@@ -49,44 +47,12 @@ DEFAULT_CONSTRAINTS = {"zeta_min": {"min": 0.05}}
 
 
 @dataclass(frozen=True)
-class LateralStudy:
-    """A validated lateral study; the attributes the optimiser uses match :class:`railopt.study.Study`."""
+class LateralStudy(Study):
+    """A validated lateral study: a :class:`railopt.study.Study` whose config is a
+    :class:`LateralConfig` and whose objectives name lateral index columns."""
 
-    name: str
-    path: str
-    config: LateralConfig
-    values: Mapping[str, float]
-    units: Mapping[str, str]
-    free: tuple[FreeParam, ...]
-    objectives: tuple[str, ...]
-    optimizer: Optimizer
-    seed: int
-    output: str
-    resolved: Mapping[str, Any] = field(repr=False, default_factory=dict)
     kind: str = "lateral"
-    description: str = ""
-    constraints: Mapping[str, Any] = field(default_factory=dict)
-    reference: Mapping[str, Any] = field(default_factory=dict)
-
-    def design_values(self, X: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """Flat value dict for a population: fixed values, then the free ones from ``X`` (P x k)."""
-        if X is None:
-            return {k: np.array([v]) for k, v in self.values.items()}
-        X = np.atleast_2d(np.asarray(X, dtype=float))
-        P = X.shape[0]
-        out = {k: np.full(P, v) for k, v in self.values.items()}
-        for j, fp in enumerate(self.free):
-            out[fp.key] = X[:, j].copy()
-        return out
-
-    @property
-    def objective_columns(self) -> list[str]:
-        """Index-table columns the optimiser minimises, in objective order."""
-        return [OBJECTIVES.get(o, o) for o in self.objectives]
-
-    @property
-    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        return np.array([f.lo for f in self.free]), np.array([f.hi for f in self.free])
+    objective_map: ClassVar[Mapping[str, str]] = OBJECTIVES
 
 
 def load_lateral_vehicle(file, raw: dict) -> tuple[dict, dict]:
