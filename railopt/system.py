@@ -93,13 +93,21 @@ def build_plant(values: Mapping[str, np.ndarray], config: Config) -> tuple[SSBat
     return connect(blocks, conn, inputs, outputs), dec.ok
 
 
-def build(values: Mapping[str, np.ndarray], config: Config) -> ClosedLoop:
-    """Closed loop for a population of designs (all values arrays ``(P,)`` or scalars)."""
+def build(values: Mapping[str, np.ndarray], config: Config, ctrl: SSBatch | None = None,
+          open_inputs: tuple[str, ...] = ()) -> ClosedLoop:
+    """Closed loop for a population of designs (all values arrays ``(P,)`` or scalars).
+
+    ``ctrl`` replaces the study strategy's controller block; controller inputs
+    named in ``open_inputs`` are left unconnected and become inputs of the closed
+    loop after ``vw1..vw4`` (the nonlinear time-domain route feeds its
+    adaptive-stiffness force there).
+    """
     values = as_arrays(values)
     plant, ok = build_plant(values, config)
     P = plant.size
     strategy = STRATEGIES[config.strategy]
-    ctrl = strategy.build(values, plant, config.track) if strategy.build else None
+    if ctrl is None and strategy.build:
+        ctrl = strategy.build(values, plant, config.track)
     if ctrl is None:
         ctrl = static_gain(np.zeros((P, 2, 0)), (), ("Fc1", "Fc2"))
     act_spec = ACTUATORS[config.actuator]
@@ -108,7 +116,8 @@ def build(values: Mapping[str, np.ndarray], config: Config) -> ClosedLoop:
         act = static_gain(np.tile(np.eye(2), (P, 1, 1)), ("Fc_in1", "Fc_in2"), ("Fa1", "Fa2"))
     conn: dict = {}
     for name in ctrl.inputs:
-        conn[name] = {name.split(":", 1)[-1]: 1.0} if ":" in name else {name: 1.0}
+        if name not in open_inputs:
+            conn[name] = {name.split(":", 1)[-1]: 1.0}
     for name in act.inputs:
         if name.startswith("Fc_in"):
             conn[name] = {f"Fc{name[-1]}": 1.0}
@@ -118,5 +127,5 @@ def build(values: Mapping[str, np.ndarray], config: Config) -> ClosedLoop:
     conn["Fu_in1"] = {"Fa1": 1.0}
     conn["Fu_in2"] = {"Fa2": 1.0}
     outputs = list(plant.outputs) + ["Fc1", "Fc2", "Fa1", "Fa2"]
-    sys = connect([plant, ctrl, act], conn, [f"vw{j}" for j in range(1, 5)], outputs)
+    sys = connect([plant, ctrl, act], conn, [f"vw{j}" for j in range(1, 5)] + list(open_inputs), outputs)
     return ClosedLoop(sys, ok, values, config)

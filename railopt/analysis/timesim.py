@@ -50,7 +50,7 @@ import numpy as np
 import pandas as pd
 import scipy.linalg as sla
 
-from ..linear import SSBatch, connect, rename, static_gain
+from ..linear import SSBatch, connect
 from ..track import Track, noise_intensity
 from ..vehicle import delays
 from . import stochastic
@@ -329,30 +329,12 @@ def gradient_response(sys: SSBatch, track: Track, tau: np.ndarray, outputs: list
 def assemble(values: Mapping[str, np.ndarray], config, ctrl: SSBatch, extra: tuple[str, ...] = ("Fnl1", "Fnl2")):
     """Closed loop of plant, ``ctrl`` and the study's actuator with the controller inputs ``extra`` left open.
 
-    The same wiring as :func:`railopt.system.build`; the result has inputs
-    ``vw1..vw4`` followed by ``extra`` and the outputs of ``build`` plus ``vel_L, vel_T``.
+    The wiring of :func:`railopt.system.build`; the result has inputs ``vw1..vw4``
+    followed by ``extra``.  Returns ``(sys, ok, values)``.
     """
-    from ..controllers import ACTUATORS
-    from ..system import as_arrays, build_plant
-    values = as_arrays(values)
-    plant, ok = build_plant(values, config)
-    P = plant.size
-    spec = ACTUATORS[config.actuator]
-    act = spec.build(values, plant, config.track) if spec.build else None
-    if act is None:
-        act = static_gain(np.tile(np.eye(2), (P, 1, 1)), ("Fc_in1", "Fc_in2"), ("Fa1", "Fa2"))
-    conn: dict = {}
-    for name in ctrl.inputs:
-        if name not in extra:
-            conn[name] = {name.split(":", 1)[-1]: 1.0}
-    for name in act.inputs:
-        conn[name] = {f"Fc{name[-1]}": 1.0} if name.startswith("Fc_in") else {name.split(":", 1)[-1]: 1.0}
-    plant = rename(plant, inputs={"Fu1": "Fu_in1", "Fu2": "Fu_in2"})
-    conn["Fu_in1"] = {"Fa1": 1.0}
-    conn["Fu_in2"] = {"Fa2": 1.0}
-    outputs = list(plant.outputs) + ["Fc1", "Fc2", "Fa1", "Fa2"]
-    sys = connect([plant, ctrl, act], conn, [f"vw{j}" for j in range(1, 5)] + list(extra), outputs)
-    return sys, ok, values
+    from ..system import build
+    cl = build(values, config, ctrl=ctrl, open_inputs=tuple(extra))
+    return cl.sys, cl.ok, cl.values
 
 
 def _single(values, key) -> float:

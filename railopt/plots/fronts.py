@@ -18,6 +18,7 @@ import pandas as pd
 
 from .common import CRITERION_MARKERS, figure, save, title
 from .results import CRITERIA, Pick, ResultSet, S0_FRACTION
+from ..optimize.criteria import tradeoff_curve
 
 __all__ = ["plot_tradeoff", "plot_tuning", "J2_LIMIT_CM", "J3_LIMIT_KN"]
 
@@ -113,13 +114,7 @@ def tradeoff_2d(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     A 3-objective front projected on a plane holds points dominated in that
     plane (better in the third objective); the curve joins only the others.
     """
-    order = np.lexsort((y, x))
-    keep, best = [], np.inf
-    for i in order:
-        if y[i] < best:
-            keep.append(i)
-            best = y[i]
-    return np.array(keep, dtype=int)
+    return tradeoff_curve(np.asarray(x), np.asarray(y))
 
 
 def _legend_below(fig) -> None:
