@@ -363,28 +363,8 @@ def parse_study(data: Mapping, file: str | Path = "<study>") -> Study:
         if o not in OBJECTIVES:
             raise StudyError(file, "objectives", f"unknown objective {o!r}; allowed: {', '.join(OBJECTIVES)}")
     # optimizer
-    oraw = _mapping(file, "optimizer", data.get("optimizer"))
-    _unknown(file, "optimizer", oraw, OPTIMIZER_KEYS)
-    algorithm = oraw.get("algorithm", "ga" if len(objectives) == 1 else "nsga2")
-    if algorithm not in ALGORITHMS:
-        raise StudyError(file, "optimizer.algorithm", f"unknown algorithm {algorithm!r}; allowed: {', '.join(ALGORITHMS)}")
-    if algorithm == "ga" and len(objectives) > 1:
-        raise StudyError(file, "optimizer.algorithm",
-                         f"ga takes one objective, the study has {len(objectives)}; allowed: nsga2")
-    ints = {}
-    for key, default, least in (("pop", 40, 4), ("gens", 30, 1)):
-        v = oraw.get(key, default)
-        if isinstance(v, bool) or not isinstance(v, int) or v < least:
-            raise StudyError(file, f"optimizer.{key}", f"expected a whole number >= {least}, got {v!r}")
-        ints[key] = v
-    dask = oraw.get("dask")
-    if dask is not None and not isinstance(dask, str):
-        raise StudyError(file, "optimizer.dask", "expected a scheduler address such as tcp://127.0.0.1:8786")
-    for key in ("checkpoint", "penalty"):
-        if key in oraw and not isinstance(oraw[key], bool):
-            raise StudyError(file, f"optimizer.{key}", "expected true or false")
-    optimizer = Optimizer(algorithm, ints["pop"], ints["gens"], dask, oraw.get("checkpoint", True),
-                          oraw.get("penalty", True))
+    optimizer, opt_resolved = parse_optimizer(file, _mapping(file, "optimizer", data.get("optimizer")),
+                                              len(objectives))
     seed = data.get("seed", 1)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise StudyError(file, "seed", f"expected a whole number >= 0, got {seed!r}")
@@ -405,8 +385,7 @@ def parse_study(data: Mapping, file: str | Path = "<study>") -> Study:
                                "start": track.grad_start, "t_end": track.t_end, "dt_max": track.dt_max}},
         "free": {f.path: {"min": f.lo, "max": f.hi, "scale": "log" if f.log else "linear"} for f in free},
         "objectives": list(objectives), "constraints": constraints, "reference": reference,
-        "optimizer": {"algorithm": algorithm, "pop": ints["pop"], "gens": ints["gens"], "dask": dask,
-                      "checkpoint": optimizer.checkpoint, "penalty": optimizer.penalty},
+        "optimizer": opt_resolved,
         "seed": seed, "output": output,
     }
     return Study(name, str(file), config, values, units, tuple(free), tuple(objectives), optimizer, seed, output,
@@ -481,6 +460,31 @@ def with_overrides(study: Study, pop: int | None = None, gens: int | None = None
     output = study.output if output is None else str(output)
     resolved["seed"], resolved["output"] = seed, output
     return dataclasses.replace(study, optimizer=opt, seed=seed, output=output, resolved=resolved)
+
+
+def parse_optimizer(file, raw: dict, nobj: int, pop: int = 40, gens: int = 30) -> tuple[Optimizer, dict]:
+    """Validate an ``optimizer:`` section; returns the settings and their resolved mapping."""
+    _unknown(file, "optimizer", raw, OPTIMIZER_KEYS)
+    algorithm = raw.get("algorithm", "ga" if nobj == 1 else "nsga2")
+    if algorithm not in ALGORITHMS:
+        raise StudyError(file, "optimizer.algorithm", f"unknown algorithm {algorithm!r}; allowed: {', '.join(ALGORITHMS)}")
+    if algorithm == "ga" and nobj > 1:
+        raise StudyError(file, "optimizer.algorithm", f"ga takes one objective, the study has {nobj}; allowed: nsga2")
+    ints = {}
+    for key, default, least in (("pop", pop, 4), ("gens", gens, 1)):
+        v = raw.get(key, default)
+        if isinstance(v, bool) or not isinstance(v, int) or v < least:
+            raise StudyError(file, f"optimizer.{key}", f"expected a whole number >= {least}, got {v!r}")
+        ints[key] = v
+    dask = raw.get("dask")
+    if dask is not None and not isinstance(dask, str):
+        raise StudyError(file, "optimizer.dask", "expected a scheduler address such as tcp://127.0.0.1:8786")
+    for key in ("checkpoint", "penalty"):
+        if key in raw and not isinstance(raw[key], bool):
+            raise StudyError(file, f"optimizer.{key}", "expected true or false")
+    opt = Optimizer(algorithm, ints["pop"], ints["gens"], dask, raw.get("checkpoint", True), raw.get("penalty", True))
+    return opt, {"algorithm": algorithm, "pop": opt.pop, "gens": opt.gens, "dask": dask,
+                 "checkpoint": opt.checkpoint, "penalty": opt.penalty}
 
 
 def apply_sets(data: dict, sets: list[str], file: str | Path = "<study>") -> dict:

@@ -28,7 +28,8 @@ from pathlib import Path
 from typing import ClassVar, Mapping
 
 from ..networks import NetworkError, ParamSpec, parse_network
-from ..study import (VEHICLE_DIR, FreeParam, Optimizer, Study, StudyError, _mapping, _num, _read_yaml, _unknown)
+from ..study import (VEHICLE_DIR, FreeParam, Optimizer, Study, StudyError, _mapping, _num, _read_yaml, _unknown,
+                     parse_optimizer)
 from .config import LateralConfig, Speeds
 from .evaluate import INDEX_COLUMNS, OBJECTIVES
 from .model import LATERAL_KEYS, NETWORKS, STRATEGIES, ZERO_OK
@@ -41,7 +42,6 @@ TOP_KEYS = ("name", "description", "kind", "vehicle", "layout", "strategy", "act
 TRACK_KEYS = ("V", "Omega", "eps", "cuton", "curve", "speeds")
 CURVE_KEYS = ("R", "transition", "cant_deficiency", "start", "settle", "dt")
 SPEED_KEYS = ("min", "max", "n", "search_max")
-ALGORITHMS = ("ga", "nsga2")
 #: the stability requirement of the active studies unless a study says otherwise
 DEFAULT_CONSTRAINTS = {"zeta_min": {"min": 0.05}}
 
@@ -191,25 +191,8 @@ def _constraints(file, raw: Mapping) -> dict:
 
 
 def _optimizer(file, raw: dict, nobj: int) -> tuple[Optimizer, dict]:
-    _unknown(file, "optimizer", raw, ("algorithm", "pop", "gens", "dask", "checkpoint", "penalty"))
-    algorithm = raw.get("algorithm", "ga" if nobj == 1 else "nsga2")
-    if algorithm not in ALGORITHMS:
-        raise StudyError(file, "optimizer.algorithm", f"unknown algorithm {algorithm!r}; allowed: {', '.join(ALGORITHMS)}")
-    ints = {}
-    for key, default, least in (("pop", 24, 4), ("gens", 12, 1)):
-        v = raw.get(key, default)
-        if isinstance(v, bool) or not isinstance(v, int) or v < least:
-            raise StudyError(file, f"optimizer.{key}", f"expected a whole number >= {least}, got {v!r}")
-        ints[key] = v
-    dask = raw.get("dask")
-    if dask is not None and not isinstance(dask, str):
-        raise StudyError(file, "optimizer.dask", "expected a scheduler address such as tcp://127.0.0.1:8786")
-    for key in ("checkpoint", "penalty"):
-        if key in raw and not isinstance(raw[key], bool):
-            raise StudyError(file, f"optimizer.{key}", "expected true or false")
-    opt = Optimizer(algorithm, ints["pop"], ints["gens"], dask, raw.get("checkpoint", True), raw.get("penalty", True))
-    return opt, {"algorithm": algorithm, "pop": opt.pop, "gens": opt.gens, "dask": dask,
-                 "checkpoint": opt.checkpoint, "penalty": opt.penalty}
+    """The vertical ``optimizer:`` rules with the lateral defaults (pop 24, gens 12)."""
+    return parse_optimizer(file, raw, nobj, pop=24, gens=12)
 
 
 def parse_lateral_study(data: Mapping, file: str | Path = "<study>") -> LateralStudy:
