@@ -6,7 +6,6 @@ Commands of other concerns register themselves from their own modules
 from __future__ import annotations
 
 import json
-import math
 import sys
 from enum import Enum
 from pathlib import Path
@@ -14,6 +13,7 @@ from typing import Annotated, Optional
 
 import typer
 
+from .results import json_safe
 from .study import Study, StudyError, load_study
 
 app = typer.Typer(no_args_is_help=True, add_completion=False,
@@ -46,15 +46,6 @@ def open_study(path: Path, sets: list[str] | None) -> Study:
         fail(str(exc))
 
 
-def _clean(value):
-    """JSON-safe value (NaN/inf -> None, numpy -> python)."""
-    if hasattr(value, "item"):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
 INDEX_LABELS = [
     ("J1L_pct_g", "J1 leading", "%g"), ("J1M_pct_g", "J1 middle", "%g"), ("J1T_pct_g", "J1 trailing", "%g"),
     ("J1sup_pct_g", "J1sup (worst)", "%g"), ("J2_cm", "J2 deflection", "cm"), ("J3_kN", "J3 active force", "kN"),
@@ -70,7 +61,7 @@ def eval_vertical(study: Study, method: str) -> dict:
     """All indices of the study's design point (a dict of edge-unit values)."""
     from .analysis.indices import evaluate
     row = evaluate(study.design_values(), study.config, method).iloc[0].to_dict()
-    out = {k: _clean(v) for k, v in row.items()}
+    out = {k: json_safe(v) for k, v in row.items()}
     out["stable"] = bool(row["stable"])
     return out
 
@@ -120,7 +111,7 @@ def modes_cmd(study: StudyArg, set_: SetOpt = None, json_out: JsonOpt = False,
     from .analysis.modes import modes
     from .system import build
     cl = build(st.design_values(), st.config)
-    rows = [{k: _clean(v) for k, v in r.items()} for r in modes(cl.sys, cl.values)]
+    rows = [{k: json_safe(v) for k, v in r.items()} for r in modes(cl.sys, cl.values)]
     plots = []
     if plot:
         from .cli_plot import plot_modes

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
+from .results import json_safe
 
 __all__ = ["register", "qv_app", "DEFAULT_STUDY"]
 
@@ -41,18 +42,6 @@ OutOpt = Annotated[Optional[Path], typer.Option("--out", help="output folder (de
 def _fail(message: str, code: int = 2) -> None:
     typer.echo(f"error: {message}", err=True)
     raise typer.Exit(code)
-
-
-def _clean(v):
-    if hasattr(v, "item"):
-        v = v.item()
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    if isinstance(v, dict):
-        return {k: _clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
-    return v
 
 
 def _setup(study: Path | None, sets: list[str] | None, where: str):
@@ -104,7 +93,7 @@ def _csv(df, path: Path) -> Path:
 
 
 def _echo_json(obj) -> None:
-    typer.echo(json.dumps(_clean(obj), indent=2))
+    typer.echo(json.dumps(json_safe(obj), indent=2))
 
 
 # ---------------------------------------------------------------------------
@@ -119,7 +108,7 @@ def eval_cmd(study: Annotated[Optional[Path], typer.Argument(help="study YAML fi
     values = {k: float(v[0]) for k, v in setup.values(ov).items()
               if k in ("m_qv", "m_b", "beta_m", "b", "k_a", "k_s", "k_r", "c_r", "k_p", "c_p")}
     out = {"study": st.name, "airspring": setup.airspring, "layout": st.config.layout, "values": values,
-           "J1_nominal_pct_g": nominal_j1(setup), **{k: _clean(v) for k, v in row.items()}}
+           "J1_nominal_pct_g": nominal_j1(setup), **{k: json_safe(v) for k, v in row.items()}}
     out["stable"] = bool(row["stable"])
     if json_out:
         return _echo_json(out)

@@ -9,6 +9,8 @@ import typer
 
 from .evaluate import lateral_indices
 from .stability import kinematic_mode
+from ..cli import fail
+from ..results import json_safe
 
 __all__ = ["eval_lateral", "modes_lateral", "parse_speeds", "LABELS"]
 
@@ -25,19 +27,6 @@ LABELS = [
 ]
 
 
-def _clean(value):
-    if hasattr(value, "item"):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
-def _fail(message: str) -> None:
-    typer.echo(f"error: {message}", err=True)
-    raise typer.Exit(2)
-
-
 def parse_speeds(text: str | None, default: np.ndarray) -> np.ndarray:
     """``"a:b:n"`` (m/s, n points) -> grid; None -> ``default``.  Bad text: one-line error, exit 2."""
     if text is None:
@@ -48,9 +37,9 @@ def parse_speeds(text: str | None, default: np.ndarray) -> np.ndarray:
             raise ValueError
         a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
     except ValueError:
-        _fail(f"--speeds: expected a:b:n (m/s from a to b in n points), e.g. 5:80:16; got {text!r}")
+        fail(f"--speeds: expected a:b:n (m/s from a to b in n points), e.g. 5:80:16; got {text!r}")
     if not (a > 0 and b >= a and n >= 1 and math.isfinite(b)):
-        _fail(f"--speeds: need 0 < a <= b and n >= 1; got {text!r}")
+        fail(f"--speeds: need 0 < a <= b and n >= 1; got {text!r}")
     return np.linspace(a, b, n)
 
 
@@ -58,7 +47,7 @@ def eval_lateral(study, json_out: bool = False, plot: bool = False) -> dict:
     """Every lateral index of the study's design; prints a table (or JSON)."""
     row = lateral_indices(study.design_values(), study.config).iloc[0].to_dict()
     out = {"study": study.name, "kind": "lateral", "layout": study.config.layout,
-           "strategy": study.config.strategy, **{k: _clean(v) for k, v in row.items()}}
+           "strategy": study.config.strategy, **{k: json_safe(v) for k, v in row.items()}}
     out["stable"] = bool(row["stable"])
     if plot:
         from .plots import plot_study
@@ -85,7 +74,7 @@ def eval_lateral(study, json_out: bool = False, plot: bool = False) -> dict:
 def modes_lateral(study, json_out: bool = False, speeds: str | None = None, plot: bool = False) -> list[dict]:
     """Kinematic-mode frequency and damping ratio against speed (and the least damping of all modes)."""
     grid = parse_speeds(speeds, study.config.speeds.grid)
-    rows = [{k: _clean(v) for k, v in r.items()} for r in kinematic_mode(study.design_values(), study.config, grid)]
+    rows = [{k: json_safe(v) for k, v in r.items()} for r in kinematic_mode(study.design_values(), study.config, grid)]
     plots = []
     if plot:
         from .plots import plot_damping
