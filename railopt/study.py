@@ -189,31 +189,44 @@ def _read_yaml(path: Path) -> dict:
     return dict(data)
 
 
-def _vehicle(file, raw: dict) -> tuple[dict, str, dict]:
-    base = raw.pop("base", "reference")
-    airspring = raw.pop("airspring", "nishimura")
-    if airspring not in AIRSPRINGS:
-        raise StudyError(file, "vehicle.airspring", f"unknown airspring {airspring!r}; allowed: {', '.join(AIRSPRINGS)}")
+def read_vehicle(file, raw: dict, keys: Mapping[str, tuple[str, str]], zero_ok, default_base: str,
+                 what: str = "vehicle", pattern: str = "*.yaml", extra_keys: tuple[str, ...] = ()) -> tuple[dict, str]:
+    """Vehicle values: the base file (``configs/vehicle/<base>.yaml`` or a path) overridden by the study's keys.
+
+    ``keys`` maps each value to (unit, meaning); values must be > 0 except those in ``zero_ok`` (>= 0).
+    ``extra_keys`` are other ``vehicle:`` keys the caller has already taken out (e.g. ``airspring``).
+    An error names the file the offending value came from.
+    """
+    raw = dict(raw)
+    base = raw.pop("base", default_base)
     if not isinstance(base, str):
         raise StudyError(file, "vehicle.base", "expected a vehicle name or a path to a vehicle YAML file")
     cand = [VEHICLE_DIR / f"{base}.yaml", Path(file).parent / base, Path(base)]
     vpath = next((c for c in cand if c.is_file()), None)
     if vpath is None:
-        names = sorted(p.stem for p in VEHICLE_DIR.glob("*.yaml"))
-        raise StudyError(file, "vehicle.base", f"no vehicle {base!r}; allowed: {', '.join(names)} or a path")
+        names = sorted(p.stem for p in VEHICLE_DIR.glob(pattern))
+        raise StudyError(file, "vehicle.base", f"no {what} {base!r}; allowed: {', '.join(names)} or a path")
     vals = _read_yaml(vpath)
     for k in vals:
-        if k not in VEHICLE_KEYS:
-            raise StudyError(vpath, k, f"unknown vehicle key; allowed: {', '.join(VEHICLE_KEYS)}")
-    _unknown(file, "vehicle", raw, ("base", "airspring") + tuple(VEHICLE_KEYS))
+        if k not in keys:
+            raise StudyError(vpath, k, f"unknown {what} key; allowed: {', '.join(keys)}")
+    _unknown(file, "vehicle", raw, ("base",) + tuple(extra_keys) + tuple(keys))
     vals.update(raw)
     out = {}
-    for k in VEHICLE_KEYS:
+    for k, (unit, meaning) in keys.items():
         if k not in vals:
-            unit, what = VEHICLE_KEYS[k]
-            raise StudyError(vpath, k, f"missing vehicle value: {what}, a number in {unit} "
+            raise StudyError(vpath, k, f"missing {what} value: {meaning}, a number in {unit} "
                              f"(set it in {vpath.name} or as vehicle.{k} in the study)")
-        out[k] = _num(file, f"vehicle.{k}", vals[k], positive=k not in _ZERO_OK, nonneg=True)
+        src, where = (file, f"vehicle.{k}") if k in raw else (vpath, k)
+        out[k] = _num(src, where, vals[k], positive=k not in zero_ok, nonneg=True)
+    return out, base
+
+
+def _vehicle(file, raw: dict) -> tuple[dict, str, dict]:
+    airspring = raw.pop("airspring", "nishimura")
+    if airspring not in AIRSPRINGS:
+        raise StudyError(file, "vehicle.airspring", f"unknown airspring {airspring!r}; allowed: {', '.join(AIRSPRINGS)}")
+    out, base = read_vehicle(file, raw, VEHICLE_KEYS, _ZERO_OK, "reference", extra_keys=("airspring",))
     return out, airspring, {"base": base, "airspring": airspring, **out}
 
 
@@ -229,7 +242,12 @@ def _params(file, section: str, raw: dict, specs: tuple[ParamSpec, ...], vehicle
     return out
 
 
-def _custom_specs(file, network) -> tuple[ParamSpec, ...]:
+#: defaults of a user-written network's elements, by first letter: (unit, default, bounds)
+CUSTOM_ELEMENTS = {"k": ("N/m", 1e6, (1e3, 1e8)), "c": ("N s/m", 3e4, (1e2, 1e6)), "b": ("kg", 1e3, (10.0, 1e5))}
+
+
+def custom_specs(file, network, elements: Mapping[str, tuple] = CUSTOM_ELEMENTS) -> tuple[ParamSpec, ...]:
+    """Parameter specs of a user-written network (``layout.network``), one per element."""
     if not isinstance(network, str):
         raise StudyError(file, "layout.network", "a custom layout needs a network, e.g. \"k1 - c1 - b1\"")
     try:
@@ -237,14 +255,7 @@ def _custom_specs(file, network) -> tuple[ParamSpec, ...]:
     except NetworkError as exc:
         raise StudyError(file, "layout.network", f"{exc}; a network joins elements k<i>, c<i>, b<i> with - "
                          "(series) and | (parallel), e.g. \"k1 - (c1 | b1)\"") from None
-    units = {"spring": ("N/m", 1e6, (1e3, 1e8)), "damper": ("N s/m", 3e4, (1e2, 1e6)),
-             "inerter": ("kg", 1e3, (10.0, 1e5))}
-    specs = []
-    for name in tree.names():
-        kind = {"k": "spring", "c": "damper", "b": "inerter"}[name[0]]
-        unit, default, bounds = units[kind]
-        specs.append(ParamSpec(name, unit, default, bounds))
-    return tuple(specs)
+    return tuple(ParamSpec(name, *elements[name[0]]) for name in tree.names())
 
 
 def parse_study(data: Mapping, file: str | Path = "<study>") -> Study:
@@ -273,7 +284,7 @@ def parse_study(data: Mapping, file: str | Path = "<study>") -> Study:
     if ltype not in allowed_layouts:
         raise StudyError(file, "layout.type", f"unknown layout {ltype!r}; allowed: {', '.join(allowed_layouts)}")
     if ltype == "custom":
-        lspecs = _custom_specs(file, lraw.get("network"))
+        lspecs = custom_specs(file, lraw.get("network"))
         for p in lspecs:
             if p.name in VEHICLE_KEYS:
                 raise StudyError(file, "layout.network", f"element name {p.name!r} clashes with a vehicle value")

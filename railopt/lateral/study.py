@@ -27,9 +27,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar, Mapping
 
-from ..networks import NetworkError, ParamSpec, parse_network
-from ..study import (VEHICLE_DIR, FreeParam, Optimizer, Study, StudyError, _mapping, _num, _read_yaml, _unknown,
-                     parse_optimizer)
+from ..networks import ParamSpec
+from ..study import (FreeParam, Optimizer, Study, StudyError, _mapping, _num, _unknown, custom_specs, parse_optimizer,
+                     read_vehicle)
 from .config import LateralConfig, Speeds
 from .evaluate import INDEX_COLUMNS, OBJECTIVES
 from .model import LATERAL_KEYS, NETWORKS, STRATEGIES, ZERO_OK
@@ -57,27 +57,8 @@ class LateralStudy(Study):
 
 def load_lateral_vehicle(file, raw: dict) -> tuple[dict, dict]:
     """Vehicle values: the base file (default ``lateral_reference``) overridden by the study's keys."""
-    raw = dict(raw)
-    base = raw.pop("base", "lateral_reference")
-    if not isinstance(base, str):
-        raise StudyError(file, "vehicle.base", "expected a vehicle name or a path to a vehicle YAML file")
-    cand = [VEHICLE_DIR / f"{base}.yaml", Path(file).parent / base, Path(base)]
-    vpath = next((c for c in cand if c.is_file()), None)
-    if vpath is None:
-        names = sorted(p.stem for p in VEHICLE_DIR.glob("lateral*.yaml"))
-        raise StudyError(file, "vehicle.base", f"no lateral vehicle {base!r}; allowed: {', '.join(names)} or a path")
-    vals = _read_yaml(vpath)
-    for k in vals:
-        if k not in LATERAL_KEYS:
-            raise StudyError(vpath, k, f"unknown lateral vehicle key; allowed: {', '.join(LATERAL_KEYS)}")
-    _unknown(file, "vehicle", raw, ("base",) + tuple(LATERAL_KEYS))
-    vals.update(raw)
-    out = {}
-    for k in LATERAL_KEYS:
-        if k not in vals:
-            raise StudyError(vpath, k, "missing lateral vehicle value")
-        where = f"vehicle.{k}" if k in raw else k
-        out[k] = _num(vpath if k not in raw else file, where, vals[k], positive=k not in ZERO_OK, nonneg=True)
+    out, base = read_vehicle(file, raw, LATERAL_KEYS, ZERO_OK, "lateral_reference", what="lateral vehicle",
+                             pattern="lateral*.yaml")
     return out, {"base": base, **out}
 
 
@@ -90,19 +71,8 @@ def _params(file, section: str, raw: dict, specs: tuple[ParamSpec, ...], extra=(
     return out
 
 
-def _custom_specs(file, network) -> tuple[ParamSpec, ...]:
-    if not isinstance(network, str):
-        raise StudyError(file, "layout.network", "a custom layout needs a network, e.g. \"k1 - c1 - b1\"")
-    try:
-        tree = parse_network(network)
-    except NetworkError as exc:
-        raise StudyError(file, "layout.network", str(exc)) from None
-    units = {"k": ("N/m", 3.646e6, (1e4, 1e8)), "c": ("N s/m", 5e4, (1e2, 1e7)), "b": ("kg", 1e3, (1.0, 1e5))}
-    specs = []
-    for name in tree.names():
-        unit, default, bounds = units[name[0]]
-        specs.append(ParamSpec(name, unit, default, bounds))
-    return tuple(specs)
+#: element defaults of a user-written primary-yaw network: (unit, default, bounds)
+LATERAL_ELEMENTS = {"k": ("N/m", 3.646e6, (1e4, 1e8)), "c": ("N s/m", 5e4, (1e2, 1e7)), "b": ("kg", 1e3, (1.0, 1e5))}
 
 
 def _track(file, raw: dict) -> tuple[LateralTrack, Curve, Speeds]:
@@ -213,7 +183,7 @@ def parse_lateral_study(data: Mapping, file: str | Path = "<study>") -> LateralS
     network = None
     if ltype == "custom":
         network = lraw.get("network")
-        lspecs = _custom_specs(file, network)
+        lspecs = custom_specs(file, network, LATERAL_ELEMENTS)
         for p in lspecs:
             if p.name in LATERAL_KEYS or p.name == "K_u":
                 raise StudyError(file, "layout.network", f"element name {p.name!r} clashes with a vehicle value")
