@@ -344,25 +344,7 @@ def parse_study(data: Mapping, file: str | Path = "<study>") -> Study:
                              " (or vehicle.<key>)")
         pspec = next((p for p in tuple(lspecs) + sspec.params + aspec.params if p.name == key and sec != "vehicle"),
                      None)
-        if isinstance(spec, (list, tuple)):
-            if len(spec) != 2:
-                raise StudyError(file, f"free.{path}", "bounds as [min, max] or {min:, max:, scale: log|linear}")
-            spec = {"min": spec[0], "max": spec[1]}
-        spec = _mapping(file, f"free.{path}", spec)
-        _unknown(file, f"free.{path}", spec, ("min", "max", "scale"))
-        lo_d, hi_d = pspec.bounds if pspec else (None, None)
-        lo = _num(file, f"free.{path}.min", spec.get("min", lo_d)) if spec.get("min", lo_d) is not None else None
-        hi = _num(file, f"free.{path}.max", spec.get("max", hi_d)) if spec.get("max", hi_d) is not None else None
-        if lo is None or hi is None:
-            raise StudyError(file, f"free.{path}", "needs min and max")
-        scale = spec.get("scale", "log" if (pspec.log if pspec else True) else "linear")
-        if scale not in ("log", "linear"):
-            raise StudyError(file, f"free.{path}.scale", f"unknown scale {scale!r}; allowed: log, linear")
-        if not lo < hi:
-            raise StudyError(file, f"free.{path}", f"min ({lo:g}) must be below max ({hi:g})")
-        if lo < 0 or (scale == "log" and lo <= 0):
-            raise StudyError(file, f"free.{path}.min", "must be > 0 for a log scale" if scale == "log" else "must be >= 0")
-        free.append(FreeParam(str(path), key, lo, hi, scale == "log", units.get(key, "-")))
+        free.append(free_param(file, path, key, spec, pspec, units.get(key, "-")))
     # objectives
     default_obj = ["J1sup"] if stype == "passive" else ["J1sup", "J3", "J2"]
     objectives = data.get("objectives", default_obj)
@@ -417,19 +399,20 @@ REFERENCE_KEYS = {
 }
 
 
-def parse_constraints(file, raw) -> dict[str, dict[str, float]]:
+def parse_constraints(file, raw, columns=CONSTRAINT_COLUMNS,
+                      names: Mapping[str, str] = OBJECTIVES) -> dict[str, dict[str, float]]:
     """``constraints: {J2: {max: 3.5}, J1sup_pct_g: {min: 0, max: 3}}`` -> ``{column: {min|max: value}}``.
 
-    Keys are index columns or objective names (J1sup, J2, ...); each bound is a
+    Keys are index ``columns`` or objective ``names`` (J1sup, J2, ...); each bound is a
     mapping with ``min`` and/or ``max`` in the column's edge unit.
     """
     raw = _mapping(file, "constraints", raw)
     out: dict[str, dict[str, float]] = {}
-    allowed = ", ".join(list(OBJECTIVES) + list(CONSTRAINT_COLUMNS))
+    allowed = ", ".join(dict.fromkeys([n for n, c in names.items() if c in columns] + list(columns)))
     for key, spec in raw.items():
-        col = OBJECTIVES.get(str(key), str(key))
-        if col not in CONSTRAINT_COLUMNS:
-            raise StudyError(file, f"constraints.{key}", f"not an index column; allowed: {allowed}")
+        col = names.get(str(key), str(key))
+        if col not in columns:
+            raise StudyError(file, f"constraints.{key}", f"unknown index column; allowed: {allowed}")
         spec = _mapping(file, f"constraints.{key}", spec)
         if not spec:
             raise StudyError(file, f"constraints.{key}", "needs min and/or max, e.g. {max: 3.5}")
@@ -471,6 +454,30 @@ def with_overrides(study: Study, pop: int | None = None, gens: int | None = None
     output = study.output if output is None else str(output)
     resolved["seed"], resolved["output"] = seed, output
     return dataclasses.replace(study, optimizer=opt, seed=seed, output=output, resolved=resolved)
+
+
+def free_param(file, path: str, key: str, spec, pspec: ParamSpec | None, unit: str) -> FreeParam:
+    """One ``free:`` entry: ``[min, max]`` or ``{min:, max:, scale: log|linear}``; missing bounds
+    and the scale default to the parameter's own spec (``pspec``; log when there is none)."""
+    if isinstance(spec, (list, tuple)):
+        if len(spec) != 2:
+            raise StudyError(file, f"free.{path}", "bounds as [min, max] or {min:, max:, scale: log|linear}")
+        spec = {"min": spec[0], "max": spec[1]}
+    spec = _mapping(file, f"free.{path}", spec)
+    _unknown(file, f"free.{path}", spec, ("min", "max", "scale"))
+    lo_d, hi_d = pspec.bounds if pspec else (None, None)
+    if spec.get("min", lo_d) is None or spec.get("max", hi_d) is None:
+        raise StudyError(file, f"free.{path}", "needs min and max")
+    lo = _num(file, f"free.{path}.min", spec.get("min", lo_d))
+    hi = _num(file, f"free.{path}.max", spec.get("max", hi_d))
+    scale = spec.get("scale", "log" if (pspec.log if pspec else True) else "linear")
+    if scale not in ("log", "linear"):
+        raise StudyError(file, f"free.{path}.scale", f"unknown scale {scale!r}; allowed: log, linear")
+    if not lo < hi:
+        raise StudyError(file, f"free.{path}", f"min ({lo:g}) must be below max ({hi:g})")
+    if lo < 0 or (scale == "log" and lo <= 0):
+        raise StudyError(file, f"free.{path}.min", "must be > 0 for a log scale" if scale == "log" else "must be >= 0")
+    return FreeParam(str(path), key, lo, hi, scale == "log", unit)
 
 
 def parse_optimizer(file, raw: dict, nobj: int, pop: int = 40, gens: int = 30) -> tuple[Optimizer, dict]:

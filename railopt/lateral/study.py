@@ -28,8 +28,8 @@ from pathlib import Path
 from typing import ClassVar, Mapping
 
 from ..networks import ParamSpec
-from ..study import (FreeParam, Optimizer, Study, StudyError, _mapping, _num, _unknown, custom_specs, parse_optimizer,
-                     read_vehicle)
+from ..study import (FreeParam, Optimizer, Study, StudyError, _mapping, _num, _unknown, custom_specs, free_param,
+                     parse_constraints, parse_optimizer, read_vehicle)
 from .config import LateralConfig, Speeds
 from .evaluate import INDEX_COLUMNS, OBJECTIVES
 from .model import LATERAL_KEYS, NETWORKS, STRATEGIES, ZERO_OK
@@ -122,42 +122,8 @@ def _free(file, fraw: dict, sections: dict, specs: dict, units: dict) -> list[Fr
         if key == "l_wx":
             raise StudyError(file, f"free.{path}", "the wheelset spacing sets the delays and cannot be free")
         pspec = specs.get(key) if sec != "vehicle" else None
-        if isinstance(spec, (list, tuple)):
-            if len(spec) != 2:
-                raise StudyError(file, f"free.{path}", "bounds as [min, max] or {min:, max:, scale: log|linear}")
-            spec = {"min": spec[0], "max": spec[1]}
-        spec = _mapping(file, f"free.{path}", spec)
-        _unknown(file, f"free.{path}", spec, ("min", "max", "scale"))
-        lo_d, hi_d = pspec.bounds if pspec else (None, None)
-        if spec.get("min", lo_d) is None or spec.get("max", hi_d) is None:
-            raise StudyError(file, f"free.{path}", "needs min and max")
-        lo = _num(file, f"free.{path}.min", spec.get("min", lo_d))
-        hi = _num(file, f"free.{path}.max", spec.get("max", hi_d))
-        scale = spec.get("scale", "log" if (pspec.log if pspec else True) else "linear")
-        if scale not in ("log", "linear"):
-            raise StudyError(file, f"free.{path}.scale", f"unknown scale {scale!r}; allowed: log, linear")
-        if not lo < hi:
-            raise StudyError(file, f"free.{path}", f"min ({lo:g}) must be below max ({hi:g})")
-        if lo < 0 or (scale == "log" and lo <= 0):
-            raise StudyError(file, f"free.{path}.min", "must be > 0 for a log scale" if scale == "log" else "must be >= 0")
-        free.append(FreeParam(str(path), key, lo, hi, scale == "log", units.get(key, "-")))
+        free.append(free_param(file, path, key, spec, pspec, units.get(key, "-")))
     return free
-
-
-def _constraints(file, raw: Mapping) -> dict:
-    out = {}
-    columns = [c for c in INDEX_COLUMNS if c != "stable"]
-    for col, spec in raw.items():
-        if col not in columns:
-            raise StudyError(file, f"constraints.{col}", f"unknown index column; allowed: {', '.join(columns)}")
-        spec = _mapping(file, f"constraints.{col}", spec)
-        if not spec:
-            raise StudyError(file, f"constraints.{col}", "expected {min: value} and/or {max: value}")
-        _unknown(file, f"constraints.{col}", spec, ("min", "max"))
-        out[col] = {k: _num(file, f"constraints.{col}.{k}", v) for k, v in spec.items()}
-        if "min" in out[col] and "max" in out[col] and out[col]["min"] > out[col]["max"]:
-            raise StudyError(file, f"constraints.{col}", "min must not exceed max")
-    return out
 
 
 def _optimizer(file, raw: dict, nobj: int) -> tuple[Optimizer, dict]:
@@ -224,7 +190,8 @@ def parse_lateral_study(data: Mapping, file: str | Path = "<study>") -> LateralS
                              "or an index column")
     if stype == "passive" and any(OBJECTIVES.get(o, o).startswith("tau") for o in objectives):
         raise StudyError(file, "objectives", "a passive study has no control torque to minimise")
-    constraints = _constraints(file, _mapping(file, "constraints", data.get("constraints", DEFAULT_CONSTRAINTS)))
+    constraints = parse_constraints(file, data.get("constraints", DEFAULT_CONSTRAINTS),
+                                    [c for c in INDEX_COLUMNS if c != "stable"], OBJECTIVES)
     optimizer, ores = _optimizer(file, _mapping(file, "optimizer", data.get("optimizer")), len(objectives))
     seed = data.get("seed", 1)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
