@@ -49,7 +49,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
 
 from .linear import SSBatch
 
@@ -218,6 +217,7 @@ def p95_rms(sigma: np.ndarray, nu: np.ndarray, q: float = 0.95) -> np.ndarray:
     sigma = np.asarray(sigma, float)
     nu = np.asarray(nu, float)
     with np.errstate(invalid="ignore"):
+        from scipy import stats       # imported here: scipy.stats costs ~1 s at start-up
         return sigma * np.sqrt(stats.chi2.ppf(q, nu) / nu)
 
 

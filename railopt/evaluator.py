@@ -66,8 +66,9 @@ __all__ = ["evaluate_study", "evaluate", "evaluate_closed_loop", "ROUTES", "METH
 
 #: ``method`` values of :func:`evaluate`
 METHODS = ("covariance", "reference", "fast", "frequency")
-#: smallest population for which ``covariance`` uses the compiled route
-FAST_MIN_POP = 8
+#: smallest population for which ``covariance`` uses the compiled route (it is as exact as the reference
+#: route, to ~1e-10, and faster from one design on)
+FAST_MIN_POP = 1
 #: designs per thread task in :func:`evaluate` (building and evaluating overlap across threads)
 CHUNK = 128
 #: cumulative wall time and designs spent in :func:`evaluate` (read by ``make bench``)

@@ -70,9 +70,23 @@ def as_arrays(values: Mapping[str, float | np.ndarray], P: int | None = None) ->
             for k, v in values.items()}
 
 
+def _is_arrays(values: Mapping[str, np.ndarray]) -> bool:
+    """Every value already an array ``(P,)`` of floats (or a 2-D array), as :func:`as_arrays` returns."""
+    P = None
+    for v in values.values():
+        if not isinstance(v, np.ndarray) or v.dtype != np.float64 or v.ndim == 0:
+            return False
+        if v.ndim == 1:
+            if P is None:
+                P = v.shape[0]
+            elif v.shape[0] != P:
+                return False
+    return True
+
+
 def build_plant(values: Mapping[str, np.ndarray], config: Config) -> tuple[SSBatch, np.ndarray]:
     """Vehicle with its passive secondary: inputs ``vw1..4, Fu1, Fu2``."""
-    values = as_arrays(values)
+    values = values if _is_arrays(values) else as_arrays(values)
     P = _population(values)
     dec = decompose(secondary_network(config), values, P, prefix="sec")
     veh = side_view(values, dec.k0, dec.c0, dec.b0)

@@ -272,11 +272,19 @@ def test_chunked_threads_equal_single_call(monkeypatch):
     pd.testing.assert_frame_equal(one, many, rtol=1e-13, atol=0)
 
 
-def test_small_population_uses_reference_and_env_switch(monkeypatch):
+def test_population_size_and_env_switch_choose_the_route(monkeypatch):
     st = load_study(CONFIGS / "passive_s2.yaml")
     fe.last_run.clear()
-    evaluator.evaluate(st.design_values(None), st.config)            # one design: the plain route
+    monkeypatch.setattr(evaluator, "FAST_MIN_POP", 2)
+    evaluator.evaluate(st.design_values(None), st.config)            # below FAST_MIN_POP: the plain route
     assert fe.last_run == {}
+    monkeypatch.setattr(evaluator, "FAST_MIN_POP", 1)
+    one = evaluator.evaluate(st.design_values(None), st.config)      # one design, compiled: the same indices
+    assert fe.last_run["designs"] == 1
+    ref = evaluator.evaluate(st.design_values(None), st.config, method="reference")
+    np.testing.assert_allclose(one.drop(columns="stable").to_numpy(float), ref.drop(columns="stable").to_numpy(float),
+                               rtol=1e-10)
+    fe.last_run.clear()
     v = st.design_values(random_designs(st, 10, 0))
     monkeypatch.setenv("RAILOPT_FAST", "0")
     evaluator.evaluate(v, st.config)

@@ -9,7 +9,7 @@ import yaml
 
 from railopt.optimize import criteria as cr
 from railopt.optimize.problem import Bound
-from railopt.optimize.refine import RefineBudget, components, near_bounds, refine
+from railopt.optimize.refine import Batcher, RefineBudget, components, near_bounds, refine, refine_many
 from railopt.optimize.runner import merge_front, relabel_rows, run_study
 from railopt.optimize.summary import seed_spread
 from railopt.study import StudyError, load_study, parse_study, with_overrides
@@ -48,6 +48,48 @@ def test_synthetic_max_type_objective_with_a_tie_at_the_optimum():
     np.testing.assert_allclose(r.z, [0.0, 0.5], atol=1e-6)
     assert r.value == pytest.approx(2.25, abs=1e-9)
     assert components(ev(r.z[None, :]), "J3_kN").shape == (1, 2)
+
+
+def _counting(ev):
+    calls = []
+
+    def f(Z):
+        calls.append(len(Z))
+        return ev(Z)
+    return f, calls
+
+
+def test_criteria_solved_side_by_side_give_what_each_gives_alone_in_fewer_calls():
+    # three constrained problems on one evaluator (each row depends on its own design only)
+    ev = lambda Z: _table({"f": (Z[:, 0] - 2) ** 2 + (Z[:, 1] - 1) ** 2, "g": Z[:, 0] ** 2 + Z[:, 1] ** 2,
+                           "h": Z[:, 0] + Z[:, 1]})
+    jobs = [dict(xl=np.full(2, -3.0), xu=np.full(2, 3.0), objective=o, held=Bound(h, "max", v),
+                 budget=RefineBudget(pop=12, gens=6, polish_iter=20, ftol=1e-14), seed=s)
+            for o, h, v, s in (("f", "h", 2.0, 1), ("g", "h", -1.0, 2), ("f", "g", 1.0, 3))]
+    alone, together = [], None
+    n_alone = 0
+    for j in jobs:
+        f, calls = _counting(ev)
+        alone.append(refine(f, **j))
+        n_alone += len(calls)
+    f, calls = _counting(ev)
+    together = refine_many(f, jobs)
+    for a, t in zip(alone, together):
+        np.testing.assert_array_equal(a.z, t.z)                # the same path, to the last bit
+        assert a.value == t.value and a.evaluations == t.evaluations
+    assert len(calls) < n_alone and max(calls) > max(len(j["Z0"]) if j.get("Z0") is not None else 12 for j in jobs)
+
+
+def test_batcher_hands_an_evaluator_error_to_every_waiting_client_and_lets_them_leave():
+    def bad(Z):
+        raise RuntimeError("evaluator down")
+    jobs = [dict(xl=np.zeros(1), xu=np.ones(1), objective="f", held=Bound("f", "max", 1.0),
+                 budget=RefineBudget(pop=8, gens=2)) for _ in range(2)]
+    with pytest.raises(RuntimeError, match="evaluator down"):
+        refine_many(bad, jobs)
+    b = Batcher(lambda Z: _table({"f": Z[:, 0]}), clients=2)
+    b.leave()                                                   # one client gone: the other is served alone
+    assert b.evaluate(np.ones((3, 1)))["f"].tolist() == [1.0, 1.0, 1.0] and b.calls == 1
 
 
 def test_unreachable_target_is_not_met_with_the_reason():

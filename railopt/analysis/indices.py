@@ -95,10 +95,12 @@ def indices_from_stats(Y: np.ndarray, peak: np.ndarray, c_p: np.ndarray, ok: np.
     for i in (1, 2):
         out[f"sigmaD{i}_mm"] = 1e3 * sig[f"zD{i}"]
         out[f"peakD{i}_mm"] = 1e3 * peak[:, gx[f"zD{i}"]]
-    df = pd.DataFrame(out)
-    df.loc[~ok, :] = np.nan
-    df["stable"] = ok
-    return df[INDEX_COLUMNS]
+    ok = np.asarray(ok, bool)
+    M = np.column_stack([np.broadcast_to(np.asarray(out[c], float), ok.shape) for c in INDEX_COLUMNS[:-1]])
+    M[~ok] = np.nan
+    df = pd.DataFrame(M, columns=INDEX_COLUMNS[:-1])
+    df["stable"] = ok.copy()
+    return df
 
 
 def sampling_errors(df: pd.DataFrame, Y: np.ndarray, batches: np.ndarray, ok: np.ndarray) -> pd.DataFrame:

@@ -285,13 +285,13 @@ def fs0_pick(table: pd.DataFrame | None, criterion: str, kind: str = "refined",
 def pick_all(front: pd.DataFrame, s0_J1sup: float | None, param_columns: Sequence[str],
              index_columns: Sequence[str], fs0_table: pd.DataFrame | None = None, fs0_note: str = "",
              s0_note: str = "", criteria: Sequence[Criterion] | None = None, missing: dict | None = None,
-             refiner: Callable[[Criterion, dict], dict | None] | None = None, comfort: str = "J1sup_pct_g",
+             refiner: Callable[[list[Criterion], list[dict]], list[dict | None]] | None = None, comfort: str = "J1sup_pct_g",
              **kw) -> pd.DataFrame:
     """Criteria picks on ``front`` with their percentages: per criterion the refined row, then the front row.
 
     ``criteria``: default the thesis's three (:func:`criteria_for`); ``missing``: criteria whose target
-    could not be set (no S0), reported not met.  ``refiner(criterion, front_pick_row)``: the refined row
-    (None: none).
+    could not be set (no S0), reported not met.  ``refiner(criteria, front_pick_rows)``: the refined row
+    of each criterion (None: none), all criteria at once so that they can be solved side by side.
     ``fs0_table``: the F&S0 study's criteria table (None: ``fs0_note`` says why it is missing, and the note
     column repeats it).
     """
@@ -304,11 +304,10 @@ def pick_all(front: pd.DataFrame, s0_J1sup: float | None, param_columns: Sequenc
     j3 = next((c for k in criteria for c in (k.minimise, k.column) if c.startswith("J3")), "J3_kN")
     for crit in missing.values() if missing else ():
         rows.append(_row(crit, False, "not met", "", empty, f"not met: no S0 reference ({s0_note})"))
-    for crit in criteria:
-        front_pick = pick(front, crit, param_columns, index_columns, **kw)
-        found = [refiner(crit, front_pick)] if refiner is not None else []
-        found.append(front_pick)
-        for r in found:
+    picks = [pick(front, crit, param_columns, index_columns, **kw) for crit in criteria]
+    refined = refiner(list(criteria), picks) if refiner is not None else [None] * len(picks)
+    for crit, front_pick, ref_row in zip(criteria, picks, refined):
+        for r in (ref_row, front_pick):
             if r is None:
                 continue
             ref = fs0_pick(fs0_table, crit.name, r["pick"], comfort) if r["met"] else None

@@ -51,6 +51,7 @@ Matamoros-Sanchez, A. Z. (2013), PhD thesis, Loughborough University, Section 6.
 """
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
@@ -60,7 +61,8 @@ from pymoo.core.problem import Problem
 
 from .problem import Bound, constraint_matrix, feasible_rows, objective_matrix
 
-__all__ = ["RefineBudget", "RefineResult", "refine", "components", "LAND_RTOL", "near_bounds"]
+__all__ = ["RefineBudget", "RefineResult", "refine", "refine_many", "Batcher", "components", "LAND_RTOL",
+           "near_bounds"]
 
 #: relative tolerance to which the held bound is landed when active
 LAND_RTOL = 1e-3
@@ -516,6 +518,90 @@ def refine(evaluate: Evaluate, xl: np.ndarray, xu: np.ndarray, objective: str, h
     return RefineResult(True, z_best, row_best, f_best, counter["evaluations"], counter["calls"], stages, "")
 
 
+class Batcher:
+    """One evaluator call for the requests of several concurrent refinements.
+
+    Each of ``clients`` threads calls :meth:`evaluate`; the call returns when
+    every client still running has a request waiting (or has left with
+    :meth:`leave`).  The requests are stacked, evaluated in one call of
+    ``evaluate`` (a batched evaluator's throughput grows with the population,
+    and its fixed cost per call is paid once) and their tables handed back.
+    A design's indices do not depend on the other designs of its batch, so
+    each refinement sees the values it would see alone.
+    """
+
+    def __init__(self, evaluate: Evaluate, clients: int):
+        self.fn, self.active = evaluate, int(clients)
+        self.cond = threading.Condition()
+        self.pending: list[list] = []            # [Z, table or None, error or None]
+        self.calls = 0
+
+    def evaluate(self, Z: np.ndarray) -> pd.DataFrame:
+        slot = [np.asarray(Z, float), None, None]
+        with self.cond:
+            self.pending.append(slot)
+            self._flush_if_ready()
+            while slot[1] is None and slot[2] is None:
+                self.cond.wait()
+        if slot[2] is not None:
+            raise slot[2]
+        return slot[1]
+
+    def leave(self) -> None:
+        with self.cond:
+            self.active -= 1
+            self._flush_if_ready()
+
+    def _flush_if_ready(self) -> None:
+        if not self.pending or len(self.pending) < self.active:
+            return
+        batch, self.pending = self.pending, []
+        sizes = [len(s[0]) for s in batch]
+        try:
+            table = self.fn(np.vstack([s[0] for s in batch])).reset_index(drop=True)
+            self.calls += 1
+            at = np.cumsum([0] + sizes)
+            for s, a, b in zip(batch, at[:-1], at[1:]):
+                s[1] = table.iloc[a:b].reset_index(drop=True)
+        except BaseException as exc:  # noqa: BLE001 - handed to every waiting client
+            for s in batch:
+                s[2] = exc
+        self.cond.notify_all()
+
+
+def refine_many(evaluate: Evaluate, jobs: Sequence[dict]) -> list[RefineResult]:
+    """:func:`refine` of several problems on the same evaluator, run side by side with their evaluator
+    calls joined (:class:`Batcher`).
+
+    ``jobs``: the keyword arguments of :func:`refine` for each problem (without ``evaluate``).  Each
+    result is the one :func:`refine` returns for the job alone (same designs, same values); an error in
+    one job is raised after all have stopped.
+    """
+    if len(jobs) <= 1:
+        return [refine(evaluate, **j) for j in jobs]
+    batcher = Batcher(evaluate, len(jobs))
+    out: list = [None] * len(jobs)
+
+    def work(i: int) -> None:
+        try:
+            out[i] = refine(batcher.evaluate, **jobs[i])
+        except BaseException as exc:  # noqa: BLE001 - re-raised in the caller's thread
+            out[i] = exc
+        finally:
+            batcher.leave()
+
+    threads = [threading.Thread(target=work, args=(i,), name=f"railopt-refine-{i}", daemon=True)
+               for i in range(len(jobs))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for r in out:
+        if isinstance(r, BaseException):
+            raise r
+    return out
+
+
 def near_bounds(z: np.ndarray, xl: np.ndarray, xu: np.ndarray, names: Sequence[str], frac: float = 0.01) -> list[str]:
     """Names of the coordinates within ``frac`` of their bound range from a bound (``name (min)`` / ``(max)``)."""
     z, xl, xu = (np.asarray(a, float) for a in (z, xl, xu))
@@ -531,6 +617,57 @@ def near_bounds(z: np.ndarray, xl: np.ndarray, xu: np.ndarray, names: Sequence[s
     return out
 
 
+def _criterion_job(study, crit, front: pd.DataFrame, penalty_J1sup: float | None, seed: int,
+                   extra: np.ndarray | None) -> dict:
+    """The :func:`refine` keyword arguments of one criterion of ``study`` (optimiser coordinates)."""
+    from .problem import bounds_of, encode
+    params = [f.column for f in study.free]
+    lo, hi = study.bounds
+    xl, xu = encode(study, lo[None, :])[0], encode(study, hi[None, :])[0]
+    b = study.optimizer.refine
+    budget = RefineBudget(pop=int(b["pop"]), gens=int(b["gens"]), polish_iter=int(b["polish"]),
+                          starts=int(b.get("starts", 2)))
+    Z0 = encode(study, front[params].to_numpy(float)) if len(front) and all(p in front for p in params) else None
+    if extra is not None and len(extra):
+        Ze = encode(study, np.atleast_2d(extra))
+        Z0 = Ze if Z0 is None else np.vstack([Ze, Z0])
+    held = Bound(crit.column, "max", float(crit.target), f"{crit.column} <= {crit.target:.6g}")
+    return dict(xl=xl, xu=xu, objective=crit.minimise, held=held, bounds=bounds_of(study, penalty_J1sup), Z0=Z0,
+                budget=budget, seed=seed, penalty_last=penalty_J1sup is not None)
+
+
+def _criterion_outcome(study, crit, job: dict, res: RefineResult, time_s: float) -> tuple[dict, dict]:
+    """(criteria row values, run.json entry) of a refined criterion."""
+    from .problem import decode
+    params = [f.column for f in study.free]
+    budget = job["budget"]
+    info = {"evaluations": res.evaluations, "calls": res.calls, "time_s": round(time_s, 3),
+            **{k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in res.stages.items()}}
+    if not res.met:
+        return {"met": False, "values": {}, "note": res.note}, {**info, "met": False, "note": res.note}
+    x = decode(study, res.z[None, :])[0]
+    row = res.row
+    values = dict(zip(params, x))
+    values.update({c: row[c] for c in row.index if c != "stable"})
+    names = [f.path for f in study.free]
+    binding = near_bounds(res.z, job["xl"], job["xu"], names)
+    h = float(row[crit.column])
+    note = (f"refined: min {crit.minimise} s.t. {crit.column} <= {crit.target:.6g}, the study's bounds and the "
+            f"penalty; DE {budget.gens} generations from the front then SLSQP ({res.evaluations} evaluations); "
+            f"{crit.column} = {h:.6g} ({100 * (h - crit.target) / crit.target:+.3g} % of the target)")
+    if binding:
+        note += f"; at a bound: {', '.join(binding)}"
+    info.update(met=True, value=float(res.value), held_value=h, near_bounds=binding)
+    return {"met": True, "values": values, "note": note, "z": res.z}, info
+
+
+def _study_evaluate(study, evaluate: Evaluate | None) -> Evaluate:
+    """Optimiser coordinates -> index table (default: the guarded batched evaluator of ``study``)."""
+    from .problem import decode, evaluate_chunk
+    phys = evaluate or (lambda X: evaluate_chunk(study, X)[0])
+    return lambda Z: phys(decode(study, Z))
+
+
 def refine_study_criterion(study, crit, front: pd.DataFrame, penalty_J1sup: float | None, seed: int,
                            evaluate: Evaluate | None = None, extra: np.ndarray | None = None) -> tuple[dict, dict]:
     """Refine one criterion of ``study`` from its front; returns (criteria row values, run.json entry).
@@ -540,40 +677,19 @@ def refine_study_criterion(study, crit, front: pd.DataFrame, penalty_J1sup: floa
     ``evaluate``: physical parameters -> index table (default the guarded batched evaluator);
     ``extra``: more initial designs (physical), e.g. the criterion's front pick.
     """
-    import time as _time
+    return refine_study_criteria(study, [crit], front, penalty_J1sup, seed, evaluate, [extra])[0]
 
-    from .problem import bounds_of, decode, encode, evaluate_chunk
-    params = [f.column for f in study.free]
-    lo, hi = study.bounds
-    xl, xu = encode(study, lo[None, :])[0], encode(study, hi[None, :])[0]
-    phys = evaluate or (lambda X: evaluate_chunk(study, X)[0])
-    ev = lambda Z: phys(decode(study, Z))
-    b = study.optimizer.refine
-    budget = RefineBudget(pop=int(b["pop"]), gens=int(b["gens"]), polish_iter=int(b["polish"]),
-                          starts=int(b.get("starts", 2)))
-    Z0 = encode(study, front[params].to_numpy(float)) if len(front) and all(p in front for p in params) else None
-    if extra is not None and len(extra):
-        Ze = encode(study, np.atleast_2d(extra))
-        Z0 = Ze if Z0 is None else np.vstack([Ze, Z0])
-    held = Bound(crit.column, "max", float(crit.target), f"{crit.column} <= {crit.target:.6g}")
+
+def refine_study_criteria(study, crits: Sequence, front: pd.DataFrame, penalty_J1sup: float | None, seed: int,
+                          evaluate: Evaluate | None = None, extras: Sequence[np.ndarray | None] | None = None,
+                          ) -> list[tuple[dict, dict]]:
+    """:func:`refine_study_criterion` of several criteria, solved side by side (:func:`refine_many`: their
+    evaluator calls joined); each result is the one its criterion gets alone.  ``time_s`` of each entry is
+    the wall time of the joint refinement."""
+    import time as _time
+    extras = list(extras) if extras is not None else [None] * len(crits)
+    jobs = [_criterion_job(study, c, front, penalty_J1sup, seed, e) for c, e in zip(crits, extras)]
     t0 = _time.perf_counter()
-    res = refine(ev, xl, xu, crit.minimise, held, bounds_of(study, penalty_J1sup), Z0, budget, seed,
-                 penalty_last=penalty_J1sup is not None)
-    info = {"evaluations": res.evaluations, "calls": res.calls, "time_s": round(_time.perf_counter() - t0, 3),
-            **{k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in res.stages.items()}}
-    if not res.met:
-        return {"met": False, "values": {}, "note": res.note}, {**info, "met": False, "note": res.note}
-    x = decode(study, res.z[None, :])[0]
-    row = res.row
-    values = dict(zip(params, x))
-    values.update({c: row[c] for c in row.index if c != "stable"})
-    names = [f.path for f in study.free]
-    binding = near_bounds(res.z, xl, xu, names)
-    h = float(row[crit.column])
-    note = (f"refined: min {crit.minimise} s.t. {crit.column} <= {crit.target:.6g}, the study's bounds and the "
-            f"penalty; DE {budget.gens} generations from the front then SLSQP ({res.evaluations} evaluations); "
-            f"{crit.column} = {h:.6g} ({100 * (h - crit.target) / crit.target:+.3g} % of the target)")
-    if binding:
-        note += f"; at a bound: {', '.join(binding)}"
-    info.update(met=True, value=float(res.value), held_value=h, near_bounds=binding)
-    return {"met": True, "values": values, "note": note, "z": res.z}, info
+    results = refine_many(_study_evaluate(study, evaluate), jobs)
+    dt = _time.perf_counter() - t0
+    return [_criterion_outcome(study, c, j, r, dt) for c, j, r in zip(crits, jobs, results)]

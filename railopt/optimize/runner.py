@@ -337,17 +337,21 @@ def criteria_table(study: Study, front: pd.DataFrame, s0: Reference, root: str |
     criteria, missing = crit.criteria_of(study.criteria or crit_defaults(), column_of, s0_row)
     refined: dict[str, dict] = {}
 
-    def refiner(c: crit.Criterion, front_pick: dict):
+    def refiner(cs: list[crit.Criterion], front_picks: list[dict]) -> list[dict | None]:
         if not refine or int(study.optimizer.refine["gens"]) <= 0:
-            return None
-        from .refine import refine_study_criterion
-        extra = None
-        if front_pick.get("met") and all(np.isfinite(float(front_pick.get(p, np.nan))) for p in params):
-            extra = np.array([[float(front_pick[p]) for p in params]])
-        r, entry = refine_study_criterion(study, c, front, penalty, study.seed, extra=extra)
-        refined[c.name] = {**r, "entry": entry}
-        vals = {k: v for k, v in r["values"].items() if k in params or k in index_cols}
-        return crit.refined_row(c, r["met"], {**{k: np.nan for k in params + index_cols}, **vals}, r["note"])
+            return [None] * len(cs)
+        from .refine import refine_study_criteria
+        extras = []
+        for front_pick in front_picks:
+            met = front_pick.get("met") and all(np.isfinite(float(front_pick.get(p, np.nan))) for p in params)
+            extras.append(np.array([[float(front_pick[p]) for p in params]]) if met else None)
+        rows = []
+        for c, (r, entry) in zip(cs, refine_study_criteria(study, cs, front, penalty, study.seed, extras=extras)):
+            refined[c.name] = {**r, "entry": entry}
+            vals = {k: v for k, v in r["values"].items() if k in params or k in index_cols}
+            rows.append(crit.refined_row(c, r["met"], {**{k: np.nan for k in params + index_cols}, **vals},
+                                         r["note"]))
+        return rows
 
     kw = dict(to_z=lambda X: encode(study, X), from_z=lambda Z: decode(study, Z),
               evaluate=lambda X: evaluate_chunk(study, X)[0], criteria=criteria, missing=missing,
