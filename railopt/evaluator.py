@@ -269,7 +269,7 @@ def evaluate(values: Mapping[str, np.ndarray], config: Config, method: str = "co
     from .fast.evaluator import THREADS, pool
     if (STRATEGIES[config.strategy].linear and method in ("covariance", "fast") and _fast_enabled()
             and THREADS > 1 and P >= 2 * CHUNK):
-        parts = np.array_split(np.arange(P), max(2, -(-P // CHUNK)))
+        parts = np.array_split(np.arange(P), THREADS * -(-P // (CHUNK * THREADS)))    # a whole round per thread
         run = lambda idx: evaluate_closed_loop(build(_chunk_values(values, P, idx), config), "fast", threads=1)
         out = pd.concat(list(pool().map(run, parts)), ignore_index=True)
     else:

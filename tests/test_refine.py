@@ -238,3 +238,29 @@ def test_cli_seeds_report_the_spread(tmp_path):
     assert {"seed_3", "seed_4", "spread_pct"} <= set(spread.columns)
     assert (out / "seed_3" / "criteria.csv").is_file() and (out / "seed_4" / "criteria.csv").is_file()
     assert "spread" in result.output
+
+
+def test_default_criteria_on_a_weighted_study_hold_and_minimise_its_comfort_index(tmp_path):
+    # the thesis's three criteria on a study whose comfort index is the W_b-weighted J1wb: criterion I holds
+    # J1wb <= 0.70 x S0's J1wb (S0 evaluated on its own, with the same weighting); II and III minimise J1wb
+    raw = yaml.safe_load((DATA / "active_small.yaml").read_text())
+    raw.update(name="weighted_small", layout={"type": "S0"}, comfort=["Wb"], objectives=["J1wb", "J3", "J2"],
+               reference={"passive_J1sup": 3.05})
+    raw["free"] = {k: v for k, v in raw["free"].items() if k.startswith("strategy.")}
+    raw["optimizer"] = {"algorithm": "nsga2", "pop": 8, "gens": 2, "refine": {"pop": 8, "gens": 2, "polish": 0}}
+    path = tmp_path / "weighted_small.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    st = with_overrides(load_study(path), output=str(tmp_path / "out" / "weighted_small"))
+    assert st.comfort_column != "J1sup_pct_g"
+    c = run_study(st, progress=False).criteria
+    from railopt.evaluator import evaluate_study
+    from railopt.optimize.references import s0_study
+    s0_value = float(evaluate_study(s0_study(st)[0]).iloc[0][st.comfort_column])
+    by = {(r["criterion"], r["pick"]): r for _, r in c.iterrows()}
+    assert by[("I", "front")]["target_column"] == st.comfort_column
+    assert by[("I", "front")]["target"] == pytest.approx(0.70 * s0_value, rel=1e-9)
+    for name in ("II", "III"):
+        assert by[(name, "front")]["minimised"] == st.comfort_column
+    refined = by[("I", "refined")]
+    if refined["met"]:
+        assert refined[st.comfort_column] <= refined["target"]

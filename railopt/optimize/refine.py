@@ -43,6 +43,12 @@ Two stages, both batched (one evaluator call per population or stencil):
 
 The result is evaluated exactly at its parameters and is labelled ``refined``.
 
+The polish starts of one criterion, and the criteria of one study
+(:func:`refine_many`), run side by side: each in its own thread, their
+evaluator calls joined into one batched call (:class:`Batcher`).  Each gets
+the designs it would get alone; the evaluator pays its fixed cost per call
+once and runs larger, more efficient populations.
+
 References
 ----------
 Storn, R. and Price, K. (1997), Differential evolution, J. Global Optim. 11.
@@ -53,6 +59,7 @@ from __future__ import annotations
 
 import threading
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Callable, Sequence
 
 import numpy as np
@@ -61,8 +68,8 @@ from pymoo.core.problem import Problem
 
 from .problem import Bound, constraint_matrix, feasible_rows, objective_matrix
 
-__all__ = ["RefineBudget", "RefineResult", "refine", "refine_many", "Batcher", "components", "LAND_RTOL",
-           "near_bounds"]
+__all__ = ["RefineBudget", "RefineResult", "refine", "refine_many", "side_by_side", "Batcher", "components",
+           "LAND_RTOL", "near_bounds"]
 
 #: relative tolerance to which the held bound is landed when active
 LAND_RTOL = 1e-3
@@ -435,6 +442,26 @@ def _land(evaluate: Evaluate, z_bad: np.ndarray, z_ok: np.ndarray, bounds: Seque
     return z_ok + lo * (z_bad - z_ok)
 
 
+def _polish_landed(evaluate: Evaluate, xl, xu, objective: str, bounds, z0: np.ndarray, budget: RefineBudget,
+                   boxed: bool) -> tuple[np.ndarray, pd.DataFrame, dict]:
+    """One polish from ``z0`` (a failed one keeps its start), landed on the held bound when it ends outside;
+    returns (design, its exact index row, evaluations and calls used)."""
+    counter = {"evaluations": 0, "calls": 0}
+    try:
+        z_pol = _polish(evaluate, xl, xu, objective, bounds, z0, budget, counter, boxed)
+    except (ValueError, np.linalg.LinAlgError):
+        z_pol = z0
+    t = evaluate(z_pol[None, :]).reset_index(drop=True)
+    counter["evaluations"] += 1
+    counter["calls"] += 1
+    if _violation(t, bounds)[0] > 0 and np.isfinite(_violation(t, bounds)[0]):
+        z_pol = _land(evaluate, z_pol, z0, bounds, counter)
+        t = evaluate(z_pol[None, :]).reset_index(drop=True)
+        counter["evaluations"] += 1
+        counter["calls"] += 1
+    return z_pol, t, counter
+
+
 def refine(evaluate: Evaluate, xl: np.ndarray, xu: np.ndarray, objective: str, held: Bound,
            bounds: Sequence[Bound] = (), Z0: np.ndarray | None = None, budget: RefineBudget = RefineBudget(),
            seed: int = 1, penalty_last: bool = False) -> RefineResult:
@@ -493,19 +520,11 @@ def refine(evaluate: Evaluate, xl: np.ndarray, xu: np.ndarray, objective: str, h
     if budget.polish_iter > 0:
         polished = []
         starts = _starts(Zp, table, objective, allb, xl, xu, budget.starts)
-        for z0, boxed in [(z, b) for z in starts for b in (False, True)]:
-            try:
-                z_pol = _polish(evaluate, xl, xu, objective, allb, z0, budget, counter, boxed)
-            except (ValueError, np.linalg.LinAlgError):      # a failed polish keeps its start
-                z_pol = z0
-            t = evaluate(z_pol[None, :]).reset_index(drop=True)
-            counter["evaluations"] += 1
-            counter["calls"] += 1
-            if _violation(t, allb)[0] > 0 and np.isfinite(_violation(t, allb)[0]):
-                z_pol = _land(evaluate, z_pol, z0, allb, counter)
-                t = evaluate(z_pol[None, :]).reset_index(drop=True)
-                counter["evaluations"] += 1
-                counter["calls"] += 1
+        tasks = [partial(_polish_landed, xl=xl, xu=xu, objective=objective, bounds=allb, z0=z, budget=budget,
+                         boxed=b) for z in starts for b in (False, True)]
+        for z_pol, t, used in side_by_side(evaluate, tasks):
+            counter["evaluations"] += used["evaluations"]
+            counter["calls"] += used["calls"]
             ok = _violation(t, allb)[0] <= 0
             polished.append(float(t[objective].iloc[0]) if ok else np.nan)
             if ok and float(t[objective].iloc[0]) <= f_best:
@@ -569,29 +588,28 @@ class Batcher:
         self.cond.notify_all()
 
 
-def refine_many(evaluate: Evaluate, jobs: Sequence[dict]) -> list[RefineResult]:
-    """:func:`refine` of several problems on the same evaluator, run side by side with their evaluator
-    calls joined (:class:`Batcher`).
+def side_by_side(evaluate: Evaluate, tasks: Sequence[Callable[[Evaluate], object]]) -> list:
+    """``[task(evaluate) for task in tasks]``, run in threads whose evaluator calls are joined
+    (:class:`Batcher`); a task may itself run tasks side by side on the evaluator it is given.
 
-    ``jobs``: the keyword arguments of :func:`refine` for each problem (without ``evaluate``).  Each
-    result is the one :func:`refine` returns for the job alone (same designs, same values); an error in
-    one job is raised after all have stopped.
+    Each task gets what it would get alone (its designs are evaluated independently of the others in
+    the batch); an error in one task is raised after all have stopped.
     """
-    if len(jobs) <= 1:
-        return [refine(evaluate, **j) for j in jobs]
-    batcher = Batcher(evaluate, len(jobs))
-    out: list = [None] * len(jobs)
+    if len(tasks) <= 1:
+        return [task(evaluate) for task in tasks]
+    batcher = Batcher(evaluate, len(tasks))
+    out: list = [None] * len(tasks)
 
     def work(i: int) -> None:
         try:
-            out[i] = refine(batcher.evaluate, **jobs[i])
+            out[i] = tasks[i](batcher.evaluate)
         except BaseException as exc:  # noqa: BLE001 - re-raised in the caller's thread
             out[i] = exc
         finally:
             batcher.leave()
 
     threads = [threading.Thread(target=work, args=(i,), name=f"railopt-refine-{i}", daemon=True)
-               for i in range(len(jobs))]
+               for i in range(len(tasks))]
     for t in threads:
         t.start()
     for t in threads:
@@ -600,6 +618,19 @@ def refine_many(evaluate: Evaluate, jobs: Sequence[dict]) -> list[RefineResult]:
         if isinstance(r, BaseException):
             raise r
     return out
+
+
+def refine_many(evaluate: Evaluate, jobs: Sequence[dict]) -> list[RefineResult]:
+    """:func:`refine` of several problems on one evaluator, side by side (:func:`side_by_side`).
+
+    ``jobs``: the keyword arguments of :func:`refine` for each problem (without ``evaluate``); each result
+    is the one :func:`refine` returns for its job alone.
+    """
+    return side_by_side(evaluate, [partial(_refine_job, job=j) for j in jobs])
+
+
+def _refine_job(evaluate: Evaluate, job: dict) -> RefineResult:
+    return refine(evaluate, **job)
 
 
 def near_bounds(z: np.ndarray, xl: np.ndarray, xu: np.ndarray, names: Sequence[str], frac: float = 0.01) -> list[str]:
