@@ -19,8 +19,8 @@ and prints designs/s, their ratio, the largest relative difference of every
 index between the two routes, the fraction of the flop-count limit (34 n^3
 per Bartels–Stewart solve at the full state count n, at the dgemm rate this
 machine reaches in the same run), the wall time of a full ``railopt run
-configs/modal_s4.yaml`` at its shipped settings with the share spent outside
-the evaluator, the evaluator's throughput at population 100 against
+configs/modal_s4.yaml`` at its shipped settings (references present), without and
+with the criterion refinement, with the share spent outside the evaluator, the evaluator's throughput at population 100 against
 population 1000, the first-run kernel compilation in a fresh numba cache
 (a subprocess with ``NUMBA_CACHE_DIR`` in a temporary folder) and the time to
 load the compiled cache, what to re-measure at quiet load, and last a
@@ -217,34 +217,46 @@ def bench_study(name: str, fallback: str, designs: int, reps: int, seed: int, pe
                 flop_fraction=flop_fraction, small=small / t_small)
 
 
+def _timed_run(app, path: Path, out: Path, root: Path, extra: list[str]) -> tuple[float, float, int, str]:
+    """(wall s, evaluator s, designs, first output line) of one ``railopt run``; raises on failure."""
+    from typer.testing import CliRunner
+    before = dict(evaluator.EVAL_STATS)
+    t0 = time.perf_counter()
+    res = CliRunner().invoke(app, ["run", str(path), "--out", str(out), "--results-root", str(root), "--no-progress",
+                                   "--force", *extra])
+    wall = time.perf_counter() - t0
+    if res.exit_code != 0:
+        raise RuntimeError(f"exit {res.exit_code}: {res.output.strip()[-300:]}")
+    ev = evaluator.EVAL_STATS["seconds"] - before["seconds"]
+    nd = evaluator.EVAL_STATS["designs"] - before["designs"]
+    return wall, ev, nd, (res.output.strip().splitlines() or [""])[0]
+
+
 def bench_run(name: str = "modal_s4") -> None:
-    """Wall time of ``railopt run`` at the shipped settings and the share outside the evaluator."""
+    """Wall time of ``railopt run`` at the shipped settings, without and with the criterion refinement, and
+    the share spent outside the evaluator; its references (passive optimum, F&S0, S0) are computed first,
+    untimed, into a temporary results root, as ``make run`` finds them in ``results/`` after its first run."""
     path = ROOT / "configs" / f"{name}.yaml"
     try:
-        from typer.testing import CliRunner
-
         from railopt.cli import app
     except ImportError as exc:                                            # pragma: no cover
         print(f"\nrailopt run: not available ({exc})")
         return
-    if "run" not in {c.name or c.callback.__name__ for c in app.registered_commands}:
-        print("\nrailopt run: command not available yet")
-        return
     with tempfile.TemporaryDirectory(prefix="railopt-bench-") as tmp:
-        before = dict(evaluator.EVAL_STATS)
-        t0 = time.perf_counter()
-        res = CliRunner().invoke(app, ["run", str(path), "--out", str(Path(tmp) / name), "--no-progress"])
-        wall = time.perf_counter() - t0
-    if res.exit_code != 0:
-        print(f"\nrailopt run {path.name}: failed (exit {res.exit_code}): {res.output.strip()[-300:]}")
-        return
-    ev = evaluator.EVAL_STATS["seconds"] - before["seconds"]
-    nd = evaluator.EVAL_STATS["designs"] - before["designs"]
-    print(f"\nrailopt run configs/{path.name} (shipped settings): wall {wall:.2f} s, {nd} designs evaluated "
-          f"in {ev:.2f} s ({nd / max(ev, 1e-9):.0f} designs/s inside the evaluator); "
-          f"outside the evaluator (pymoo, criteria, I/O): {wall - ev:.2f} s = {100 * (wall - ev) / wall:.0f} %")
-    for line in res.output.strip().splitlines()[:1]:
-        print(f"  {line}")
+        root = Path(tmp)
+        try:
+            _timed_run(app, path, root / "warm" / name, root, ["--set", "optimizer.refine.gens=0"])  # references
+            rows = [("without refinement", _timed_run(app, path, root / "plain" / name, root,
+                                                      ["--set", "optimizer.refine.gens=0"])),
+                    ("with refinement", _timed_run(app, path, root / "refined" / name, root, []))]
+        except RuntimeError as exc:
+            print(f"\nrailopt run {path.name}: failed ({exc})")
+            return
+    print(f"\nrailopt run configs/{path.name} (shipped settings, references present):")
+    for label, (wall, ev, nd, first) in rows:
+        print(f"  {label:<19s}: wall {wall:.2f} s, {nd} designs evaluated in {ev:.2f} s "
+              f"({nd / max(ev, 1e-9):.0f} designs/s inside the evaluator); outside the evaluator (pymoo, criteria, "
+              f"I/O): {wall - ev:.2f} s = {100 * (wall - ev) / wall:.0f} %")
 
 
 def bench_compile() -> dict:
