@@ -10,8 +10,12 @@ same time grid), organised for speed:
 * one matrix exponential per half and design for both the delayed-input terms
   and the zero-order hold of the gradient;
 * each design balanced by an exact diagonal similarity (powers of 2);
-* the gradient recursion stopped as soon as a Lyapunov-function bound proves
-  that no later sample can reach the peak (same peak, same parabola);
+* the gradient recursion stopped as soon as a bound proves that no later
+  sample can reach the peak (same peak, same parabola): mode by mode from the
+  eigenvectors of the Schur factor where they are well conditioned, otherwise
+  from a Lyapunov function;
+* every half in the coordinates of its real Schur form (one factorisation for
+  the Lyapunov solve, the exponential, the delay terms and the gradient);
 * compiled loops over the population (:mod:`.kernels`), in parallel threads,
   with LAPACK ``dgees``/``dtrsyl`` for the Schur and Sylvester steps;
 * gradient outputs that are identical for the whole population (F_a = F_c
@@ -46,6 +50,8 @@ SYMMETRY_TOL = 1e-12
 MARGIN = 1e-9           # stability margin, as railopt.analysis.stochastic.is_stable
 #: stop the gradient recursion once no later sample can reach the peak (exact; False: always to t_end)
 STOP_EARLY = True
+#: bound the later samples mode by mode where the eigenvectors are well conditioned (False: Lyapunov bound only)
+MODAL_BOUND = True
 
 #: fixed probe vectors of the residual check (standard normal entries, longer than any half)
 _PROBES = np.random.default_rng(20130).standard_normal((2, 512))
@@ -181,22 +187,22 @@ def _run(A, B, Cs, Cg, basis: Basis, track: Track, tau, dt, acc, ksteps, integra
            np.zeros((P, no + mo, width(no + mo))), np.zeros((P, mo, width(no + mo)))]
     decay = []
     for nh, mh in ((ne, me), (no, mo)):
-        decay += [np.zeros((P, nh, nh)), np.zeros((P, nh, mh)), np.zeros((P, pg, mh)), np.zeros((P, pg))]
+        decay += [np.zeros((P, nh, nh)), np.zeros((P, nh, mh)), np.zeros((P, pg, mh)), np.zeros((P, pg)),
+                  np.zeros((P, pg, nh)), np.zeros((P, nh), dtype=np.int64), np.zeros(P, dtype=np.bool_)]
     run = np.ones(P, dtype=np.bool_)
     _parallel(kernels.phase_stochastic,
               (A, B, Cs, Cg, run, basis.eidx, basis.ew, basis.oidx, basis.ow,
                basis.ieidx, basis.iew, basis.ioidx, basis.iow,
                -1.0 / track.eps, noise_intensity(track), dt, ksteps, tau, integral, MARGIN,
-               _probes(ne + me + no + mo), RESIDUAL_TOL, Y, info, *zoh, *decay), P, threads, chunk=8)
+               _probes(ne + me + no + mo), RESIDUAL_TOL, MODAL_BOUND, Y, info, *zoh, *decay), P, threads, chunk=8)
     peaks = np.full((P, pg), np.nan)
     steps = np.zeros(P, dtype=np.int64)
     if pg:
         acc_e, acc_o = _half_inputs(basis, acc)
         moving = np.flatnonzero(np.any(acc != 0, axis=1))
         k_quiet = int(moving[-1]) + 1 if moving.size else 0
-        if not STOP_EARLY:
-            k_quiet = acc.shape[0]
-        _parallel(kernels.phase_gradient, (*zoh, acc_e, acc_o, *decay, k_quiet, info == kernels.OK, peaks, steps),
+        _parallel(kernels.phase_gradient, (*zoh, acc_e, acc_o, *decay, k_quiet, STOP_EARLY, info == kernels.OK,
+                                           peaks, steps),
                   P, threads, chunk=8)
     last_run["gradient_steps"] = last_run.get("gradient_steps", 0) + int(steps.sum())
     last_run["gradient_steps_full"] = last_run.get("gradient_steps_full", 0) + int((info == kernels.OK).sum()) * acc.shape[0]

@@ -39,7 +39,7 @@ import numpy as np
 from numba import njit
 
 from .expm import expm, solve
-from .lapack import from_f, schur_f, to_f, trsyl_f
+from .lapack import from_f, schur_f, to_f, trevc_f, trsyl_f
 
 __all__ = ["phase_stochastic", "phase_gradient", "refine_peak_1d"]
 
@@ -216,18 +216,17 @@ def _augmented_schur(T, U, Bh, a):
 
 
 @njit(cache=True, nogil=True)
-def _sylvester(Tf1f, Uf1, Tf2f, Uf2, Q):
-    """``X'`` with ``A1 X + X A2^T + Q = 0`` and ``X = Uf1 X' Uf2^T``, ``A_k = Uf_k Tf_k Uf_k^T``.
+def _sylvester(Tf1f, Tf2f, Qp):
+    """``X'`` with ``T1 X' + X' T2^T + Q' = 0`` for quasi-triangular ``T1``, ``T2`` (Schur coordinates).
 
-    ``Tf1f``, ``Tf2f``: the quasi-triangular factors in column-major order.
-    Returns ``(X', info)``.
+    ``Tf1f``, ``Tf2f``: the quasi-triangular factors in column-major order;
+    ``Q'``: the right-hand side in the same coordinates.  Returns ``(X', info)``.
     """
     n1 = Tf1f.shape[0]
     n2 = Tf2f.shape[0]
     if n1 == 0 or n2 == 0:
         return np.zeros((n1, n2)), 0
-    Cp = -_mm(_mm(_t(Uf1), Q), Uf2)
-    cf = to_f(Cp)
+    cf = to_f(-Qp)
     scale, info = trsyl_f(False, True, Tf1f, Tf2f, cf)
     Xp = from_f(cf)
     if scale != 1.0:
@@ -235,21 +234,97 @@ def _sylvester(Tf1f, Uf1, Tf2f, Uf2, Q):
     return Xp, info
 
 
-@njit(cache=True, nogil=True)
-def _decay_data(Ah, Bh, T, U, Cg):
-    """Data of the gradient stopping test for one half (outputs ``Cg`` on ``[x; v]``).
+#: largest condition estimate ``||V||_1 ||V^-1||_1`` of a half's eigenvector matrix for the modal stopping bound
+MODAL_COND = 1e6
 
-    ``P`` solves ``A^T P + P A = -I``, so ``V(e) = e^T P e`` never grows along
-    ``e' = A e``; with constant track velocity ``v`` the deviation from the
-    steady state ``x_ss = S v`` (``S = -A^-1 B``) obeys exactly that, and
-    ``|c^T e| <= sqrt(c^T P^-1 c) sqrt(V(e))`` (Cauchy–Schwarz in the P norm)
-    bounds every later output.  Returns ``(P, S, M, g)``: ``y_ss = M v``,
-    ``g_o = c_o^T P^-1 c_o``; ``g`` is ``inf`` where ``P`` is not usable.
+
+@njit(cache=True, nogil=True)
+def _norm1(A):
+    best = 0.0
+    for j in range(A.shape[1]):
+        acc = 0.0
+        for i in range(A.shape[0]):
+            acc += abs(A[i, j])
+        if acc > best:
+            best = acc
+    return best
+
+
+@njit(cache=True, nogil=True)
+def _modal_data(T, Cx, Vi, Wm, pair):
+    """Modal form of the stopping bound for one half (Schur coordinates); returns ``(ok, err)``.
+
+    With the eigenvectors ``V`` of ``T`` (LAPACK ``dtrevc``; a complex pair
+    ``j, j + 1`` as real and imaginary parts), ``eta = V^-1 e`` and the mode
+    amplitudes ``a_j = |eta_j|`` (real mode) or ``sqrt(eta_j^2 + eta_j+1^2)``
+    (pair) never grow along ``e' = T e`` (each decays as ``e^{Re(lambda_j) t}``),
+    so ``|c_o^T e(t)| <= sum_j w_oj a_j(t_k)`` for every ``t >= t_k``, with
+    ``w_oj = |c_o^T v_j|`` or ``|c_o^T (v_j + i v_j+1)|``.  Fills ``Vi = V^-1``,
+    ``Wm = w`` and ``pair`` (1: first of a pair, -1: second, 0: real);
+    ``err[o]`` bounds the rounding of ``eta`` (times ``max_j a_j``).  ``ok`` is
+    False where ``V`` is too ill-conditioned (:data:`MODAL_COND`).
     """
-    n = Ah.shape[0]
-    m = Bh.shape[1]
+    n = T.shape[0]
+    p = Cx.shape[0]
+    err = np.zeros(p)
+    vf = np.zeros((n, n))
+    info = trevc_f(to_f(T), vf)
+    if info != 0:
+        return False, err
+    V = from_f(vf)
+    Vi[:, :] = solve(V, np.eye(n))
+    cond = _norm1(V) * _norm1(Vi)
+    if not (cond <= MODAL_COND):
+        return False, err
+    for j in range(n):
+        pair[j] = 0
+    j = 0
+    while j < n:
+        if j + 1 < n and T[j + 1, j] != 0.0:
+            pair[j] = 1
+            pair[j + 1] = -1
+            j += 2
+        else:
+            j += 1
+    for o in range(p):
+        tot = 0.0
+        for j in range(n):
+            if pair[j] == -1:
+                Wm[o, j] = 0.0
+                continue
+            re = 0.0
+            im = 0.0
+            for i in range(n):
+                re += Cx[o, i] * V[i, j]
+                if pair[j] == 1:
+                    im += Cx[o, i] * V[i, j + 1]
+            Wm[o, j] = np.sqrt(re * re + im * im)
+            tot += Wm[o, j]
+        err[o] = 8.0 * n * cond * 2.3e-16 * tot
+    return True, err
+
+
+@njit(cache=True, nogil=True)
+def _decay_data(T, Bs, Cg, modal, P, Wm, pair):
+    """Data of the gradient stopping test for one half, in its Schur coordinates (outputs ``Cg`` on ``[x; v]``).
+
+    ``T = U^T A U`` (quasi-triangular), ``Bs = U^T B``, ``Cg = [C_x U, C_v]``.
+    With constant track velocity ``v`` the deviation ``e = x - S v`` from the
+    steady state (``S = -T^-1 Bs``) obeys ``e' = T e`` and every later output
+    is ``y_ss + c^T e`` with ``y_ss = M v``.  Its bound, ``|c^T e| <= ...``:
+
+    * modal (``modal`` and the eigenvectors well conditioned,
+      :func:`_modal_data`): ``P`` receives ``V^-1``, ``g`` the rounding terms;
+    * otherwise Lyapunov: ``P`` solves ``T^T P + P T = -I`` (the Lyapunov
+      matrix of ``A`` in these coordinates), so ``V(e) = e^T P e`` never grows
+      and ``|c^T e| <= sqrt(c^T P^-1 c) sqrt(V(e))`` (Cauchy–Schwarz in the P
+      norm); ``g_o = c_o^T P^-1 c_o``, ``inf`` where ``P`` is not usable.
+
+    Fills ``P``, ``Wm``, ``pair``; returns ``(S, M, g, is_modal)``.
+    """
+    n = T.shape[0]
+    m = Bs.shape[1]
     p = Cg.shape[0]
-    P = np.zeros((n, n))
     S = np.zeros((n, m))
     M = np.zeros((p, m))
     g = np.zeros(p)
@@ -257,15 +332,19 @@ def _decay_data(Ah, Bh, T, U, Cg):
         for o in range(p):
             for c in range(m):
                 M[o, c] = Cg[o, c]
-        return P, S, M, g
+        return S, M, g, False
+    S = -solve(T, Bs)
+    Cx = np.ascontiguousarray(Cg[:, :n])
+    M = _mm(Cx, S) + Cg[:, n:]
+    if modal:
+        ok, err = _modal_data(T, Cx, P, Wm, pair)
+        if ok:
+            return S, M, err, True
     Tf = to_f(T)
     cf = to_f(-np.eye(n))
     scale, info = trsyl_f(True, False, Tf, Tf, cf)          # T^T X + X T = -I
     Xp = from_f(cf) / scale
-    P = _mm(_mm(U, 0.5 * (Xp + _t(Xp))), _t(U))
-    S = -solve(Ah, Bh)
-    Cx = np.ascontiguousarray(Cg[:, :n])
-    M = _mm(Cx, S) + Cg[:, n:]
+    P[:, :] = 0.5 * (Xp + _t(Xp))
     W = solve(P, _t(Cx))                                     # P^-1 c_o in the columns
     ok = info == 0
     for o in range(p):
@@ -279,7 +358,7 @@ def _decay_data(Ah, Bh, T, U, Cg):
             ok = False
     if not ok:
         g[:] = np.inf
-    return P, S, M, g
+    return S, M, g, False
 
 
 @njit(cache=True, nogil=True)
@@ -323,11 +402,13 @@ def _split_exp(E, n, m):
 
 @njit(cache=True, nogil=True)
 def _delay_vectors(F, Af, bvec, ksteps, tau, integral):
-    """``phi[i, j] = e^{A_f (tau_j - tau_i)} b_i`` for ``i < j`` (zeros elsewhere).
+    """``phi[i, j] = e^{A_f (tau_j - tau_i)} b_i`` for ``i < j`` (zeros elsewhere), in Schur coordinates.
 
+    ``Af`` is the quasi-triangular Schur factor of the filtered half and ``F =
+    e^{Af dt}`` (zero below the first subdiagonal, which the products skip).
     ``bvec[:, i]`` is input ``i``'s column ``b_i``; with ``integral`` the delays
-    are ``ksteps * dt`` and ``F = e^{A_f dt}`` is applied repeatedly, otherwise
-    one exponential per delay.
+    are ``ksteps * dt`` and ``F`` is applied repeatedly, otherwise one
+    exponential per delay.
     """
     nf = F.shape[0]
     phi = np.zeros((4, 4, nf))
@@ -346,7 +427,7 @@ def _delay_vectors(F, Af, bvec, ksteps, tau, integral):
             for s in range(1, kmax + 1):
                 for r in range(nf):
                     acc = 0.0
-                    for c in range(nf):
+                    for c in range(max(r - 1, 0), nf):     # F quasi-upper triangular
                         acc += F[r, c] * v[c]
                     w[r] = acc
                 v, w = w, v
@@ -386,6 +467,16 @@ def _q_block(b1, phi1, b2, phi2, q):
 
 
 @njit(cache=True, nogil=True)
+def _schur_rows(C, U):
+    """Output rows ``[C_x, C_v]`` on ``[x; v]`` as rows on ``[U^T x; v]``: ``[C_x U, C_v]``."""
+    n = U.shape[0]
+    out = C.copy()
+    if n > 0:
+        out[:, :n] = _mm(np.ascontiguousarray(C[:, :n]), U)
+    return out
+
+
+@njit(cache=True, nogil=True)
 def _filtered_a(Ah, Bh, a):
     n = Ah.shape[0]
     m = Bh.shape[1]
@@ -412,20 +503,22 @@ def _mv(M, x, trans):
 
 
 @njit(cache=True, nogil=True)
-def _residual_probe(Af1, Uf1, Xp, Uf2, Af2, Q, v, trans):
-    """``R v`` (``trans``: ``R^T v``) for ``R = A1 X + X A2^T + Q`` with ``X = Uf1 X' Uf2^T``.
+def _residual_probe(Af1, Uf1, Xp, Uf2, Af2, Qp, v, trans):
+    """``R v`` (``trans``: ``R^T v``) for ``R = A1 X + X A2^T + Q``, ``X = Uf1 X' Uf2^T``, ``Q = Uf1 Q' Uf2^T``.
 
     Only products with vectors: the residual of a solution is probed in the
     balanced coordinates of the design, not in its Schur coordinates, so that
     the Schur factorisation is checked too.
     """
     if not trans:
-        Xv = _mv(Uf1, _mv(Xp, _mv(Uf2, v, True), False), False)
+        u = _mv(Uf2, v, True)
+        Xv = _mv(Uf1, _mv(Xp, u, False), False)
         XAv = _mv(Uf1, _mv(Xp, _mv(Uf2, _mv(Af2, v, True), True), False), False)
-        return _mv(Af1, Xv, False) + XAv + _mv(Q, v, False)
+        return _mv(Af1, Xv, False) + XAv + _mv(Uf1, _mv(Qp, u, False), False)
+    u = _mv(Uf1, v, True)
     XtAv = _mv(Uf2, _mv(Xp, _mv(Uf1, _mv(Af1, v, True), True), True), False)
-    Xtv = _mv(Uf2, _mv(Xp, _mv(Uf1, v, True), True), False)
-    return XtAv + _mv(Af2, Xtv, False) + _mv(Q, v, True)
+    Xtv = _mv(Uf2, _mv(Xp, u, True), False)
+    return XtAv + _mv(Af2, Xtv, False) + _mv(Uf2, _mv(Qp, u, True), False)
 
 
 @njit(cache=True, nogil=True)
@@ -442,7 +535,8 @@ def _relative_residual(Afe, Ufe, Xee, Afo, Ufo, Xoo, Xeo, Qee, Qoo, Qeo, probe):
 
     With ``X = [[X_ee, X_eo], [X_eo^T, X_oo]]`` and ``A_f = diag(A_fe, A_fo)``:
     ``max_k ||R v_k|| / ((2 ||A_f||_F ||X||_F + ||Q||_F) ||v_k||)``, ``R = A_f X + X A_f^T + Q``
-    (``||X||_F`` from the Schur-coordinate blocks, orthogonal invariance).  A
+    (``||X||_F`` and ``||Q||_F`` from the Schur-coordinate blocks ``X'``, ``Q'``,
+    orthogonal invariance).  A
     lower estimate of the relative residual that a gross error cannot escape.
     """
     ne = Afe.shape[0]
@@ -467,13 +561,14 @@ def _relative_residual(Afe, Ufe, Xee, Afo, Ufo, Xoo, Xeo, Qee, Qoo, Qeo, probe):
 @njit(cache=True, nogil=True)
 def phase_stochastic(A, B, Cs, Cg, run, eidx, ew, oidx, ow, ieidx, iew, ioidx, iow,
                      a, q, dt, ksteps, tau, integral, margin, probe, tol,
-                     Y, info, Phi_e, Gam_e, Phi_o, Gam_o,
-                     P_e, S_e, M_e, g_e, P_o, S_o, M_o, g_o, lo, hi):
+                     modal, Y, info, Phi_e, Gam_e, Phi_o, Gam_o,
+                     P_e, S_e, M_e, g_e, W_e, pair_e, mod_e, P_o, S_o, M_o, g_o, W_o, pair_o, mod_o, lo, hi):
     """Covariances ``Y`` of the stochastic outputs and the ZOH data of the gradient, designs ``lo:hi``.
 
     ``Cs``, ``Cg``: output rows on ``[x; v]`` (``n + 4`` columns).  Fills ``Y``
     (P, ps, ps), ``info`` (0 ok), the gradient arrays ``Phi_h``, ``Gam_h`` of
-    :func:`_fuse` and the stopping data of :func:`_decay_data`.
+    :func:`_fuse` and the stopping data of :func:`_decay_data` (``modal``:
+    the modal bound where it is well conditioned).
     """
     P = A.shape[0]
     n = A.shape[1]
@@ -513,35 +608,35 @@ def phase_stochastic(A, B, Cs, Cg, run, eidx, ew, oidx, ow, ieidx, iew, ioidx, i
             continue
         Tfe, Ufe = _augmented_schur(Te, Ue, Be, a)
         Tfo, Ufo = _augmented_schur(To, Uo, Bo, a)
-        # one exponential per half: filtered transition and gradient ZOH
-        Ee = expm(_augmented_m(Ae, Be, a, dt))
-        Fe, Phe, Gae = _split_exp(Ee, ne, me)
+        Bse = np.ascontiguousarray(Tfe[:ne, ne:])          # U^T B of each half
+        Bso = np.ascontiguousarray(Tfo[:no, no:])
+        # one exponential per half, in its Schur coordinates: filtered transition and gradient ZOH
+        Fe, Phe, Gae = _split_exp(expm(_augmented_m(Te, Bse, a, dt)), ne, me)
         Fo = np.zeros((no + mo, no + mo))
         Pho = np.zeros((no + mo, no + mo))
         Gao = np.zeros((no + mo, mo))
         if no + mo > 0:
-            Eo = expm(_augmented_m(Ao, Bo, a, dt))
-            Fo, Pho, Gao = _split_exp(Eo, no, mo)
-        # white-input columns b_j in each half (filter coordinates only)
+            Fo, Pho, Gao = _split_exp(expm(_augmented_m(To, Bso, a, dt)), no, mo)
+        # white-input columns b_j in each half (filter coordinates, unchanged by diag(U, I))
         be = np.zeros((ne + me, 4))
         be[ne:, :] = Ge
         bo = np.zeros((no + mo, 4))
         bo[no:, :] = Go
-        Afe = _filtered_a(Ae, Be, a)
-        Afo = _filtered_a(Ao, Bo, a)
-        phe = _delay_vectors(Fe, Afe, be, ksteps, tau, integral)
-        pho = _delay_vectors(Fo, Afo, bo, ksteps, tau, integral)
+        phe = _delay_vectors(Fe, Tfe, be, ksteps, tau, integral)
+        pho = _delay_vectors(Fo, Tfo, bo, ksteps, tau, integral)
         Tfef = to_f(Tfe)
         Tfof = to_f(Tfo)
-        Qee = _q_block(be, phe, be, phe, q)
+        Qee = _q_block(be, phe, be, phe, q)               # Q' = Uf^T Q Uf, blocks
         Qoo = _q_block(bo, pho, bo, pho, q)
         Qeo = _q_block(be, phe, bo, pho, q)
-        Xee, s1 = _sylvester(Tfef, Ufe, Tfef, Ufe, Qee)
-        Xoo, s2 = _sylvester(Tfof, Ufo, Tfof, Ufo, Qoo)
-        Xeo, s3 = _sylvester(Tfef, Ufe, Tfof, Ufo, Qeo)
+        Xee, s1 = _sylvester(Tfef, Tfef, Qee)
+        Xoo, s2 = _sylvester(Tfof, Tfof, Qoo)
+        Xeo, s3 = _sylvester(Tfef, Tfof, Qeo)
         if s1 != 0 or s2 != 0 or s3 != 0:
             info[d] = SYLVESTER_FAILED
             continue
+        Afe = _filtered_a(Ae, Be, a)
+        Afo = _filtered_a(Ao, Bo, a)
         if not (_relative_residual(Afe, Ufe, Xee, Afo, Ufo, Xoo, Xeo, Qee, Qoo, Qeo, probe) <= tol):
             info[d] = RESIDUAL
             continue
@@ -560,14 +655,14 @@ def phase_stochastic(A, B, Cs, Cg, run, eidx, ew, oidx, ow, ieidx, iew, ioidx, i
             info[d] = NONFINITE
             continue
         Y[d] = 0.5 * (Z + Z.T)
-        # gradient data
-        Cge = _rows_transform(Cgd, n, eidx, ew, ieidx, iew)
-        Cgo = _rows_transform(Cgd, n, oidx, ow, ioidx, iow)
+        # gradient data in the Schur coordinates [U^T x; v] of each half
+        Cge = _schur_rows(_rows_transform(Cgd, n, eidx, ew, ieidx, iew), Ue)
+        Cgo = _schur_rows(_rows_transform(Cgd, n, oidx, ow, ioidx, iow), Uo)
         _fuse(Phe, Gae, Cge, Phi_e[d], Gam_e[d])
         if no + mo > 0:
             _fuse(Pho, Gao, Cgo, Phi_o[d], Gam_o[d])
-        P_e[d], S_e[d], M_e[d], g_e[d] = _decay_data(Ae, Be, Te, Ue, Cge)
-        P_o[d], S_o[d], M_o[d], g_o[d] = _decay_data(Ao, Bo, To, Uo, Cgo)
+        S_e[d], M_e[d], g_e[d], mod_e[d] = _decay_data(Te, Bse, Cge, modal, P_e[d], W_e[d], pair_e[d])
+        S_o[d], M_o[d], g_o[d], mod_o[d] = _decay_data(To, Bso, Cgo, modal, P_o[d], W_o[d], pair_o[d])
         info[d] = OK
 
 
@@ -631,22 +726,47 @@ def refine_peak_1d(ay):
 
 
 @njit(cache=True, nogil=True)
-def _energy(P, S, z, n):
-    """``V = e^T P e`` with ``e = x - S v`` for one half (``z = [x; v]``)."""
+def _half_bound(P, S, g, Wm, pair, modal, z, n, work, term):
+    """``term[o]``: bound of ``|c_o^T e|`` now and at every later sample, ``e = x - S v`` (``z = [x; v]``).
+
+    Modal (:func:`_modal_data`): ``sum_j w_oj a_j + err_o max_j a_j`` with
+    ``eta = V^-1 e`` (``P`` holds ``V^-1``); Lyapunov: ``sqrt(g_o e^T P e)``.
+    """
     m = S.shape[1]
-    e = np.empty(n)
+    e = work[:n]
+    u = work[n:2 * n]
     for i in range(n):
         acc = z[i]
         for c in range(m):
             acc -= S[i, c] * z[n + c]
         e[i] = acc
-    V = 0.0
     for i in range(n):
         acc = 0.0
         for j in range(n):
             acc += P[i, j] * e[j]
-        V += e[i] * acc
-    return max(V, 0.0)
+        u[i] = acc
+    if modal:
+        top = 0.0
+        for j in range(n):
+            if pair[j] == 1:
+                u[j] = np.sqrt(u[j] * u[j] + u[j + 1] * u[j + 1])
+                u[j + 1] = 0.0
+            elif pair[j] == 0:
+                u[j] = abs(u[j])
+            if u[j] > top:
+                top = u[j]
+        for o in range(term.shape[0]):
+            acc = 0.0
+            for j in range(n):
+                acc += Wm[o, j] * u[j]
+            term[o] = acc + g[o] * top
+        return
+    V = 0.0
+    for i in range(n):
+        V += e[i] * u[i]
+    V = max(V, 0.0)
+    for o in range(term.shape[0]):
+        term[o] = np.sqrt(g[o] * V)
 
 
 @njit(cache=True, nogil=True)
@@ -659,15 +779,17 @@ def _steady(M, z, n, o):
 
 @njit(cache=True, nogil=True)
 def phase_gradient(Phi_e, Gam_e, Phi_o, Gam_o, acc_e, acc_o,
-                   P_e, S_e, M_e, g_e, P_o, S_o, M_o, g_o, k_quiet, run, peaks, steps, lo, hi):
+                   P_e, S_e, M_e, g_e, W_e, pair_e, mod_e, P_o, S_o, M_o, g_o, W_o, pair_o, mod_o,
+                   k_quiet, stop, run, peaks, steps, lo, hi):
     """Gradient peaks of every output row, ``peaks`` (P, p), designs ``lo:hi``, exact ZOH recursion.
 
     From step ``k_quiet`` on the track acceleration is zero; every ``CHECK``
     steps the recursion stops once, for every output, the bound
-    ``|y_ss| + sum_h sqrt(g_h V_h)`` on all later samples (:func:`_decay_data`)
+    ``|y_ss| + sum_h b_h`` on all later samples (:func:`_half_bound`)
     is below the largest sample so far and the sample after it is known, so
-    the peak and its parabola are those of the full record.  ``steps[d]``
-    receives the number of steps taken.
+    the peak and its parabola are those of the full record (``stop`` False:
+    no stopping, the whole record).  ``steps[d]`` receives the number of
+    steps taken.
     """
     p = peaks.shape[1]
     N = acc_e.shape[0]
@@ -687,6 +809,9 @@ def phase_gradient(Phi_e, Gam_e, Phi_o, Gam_o, acc_e, acc_o,
     we = np.zeros(ne)
     wo = np.zeros(no)
     ay = np.empty(N)
+    work = np.zeros(2 * max(nxe, nxo, 1))
+    term_e = np.zeros(p)
+    term_o = np.zeros(p)
     for d in range(lo, min(hi, Phi_e.shape[0])):
         if not run[d]:
             continue
@@ -714,17 +839,19 @@ def phase_gradient(Phi_e, Gam_e, Phi_o, Gam_o, acc_e, acc_o,
                 if v > best[o]:
                     best[o] = v
                     kbest[o] = k
-            if k >= k_quiet and (k - k_quiet) % CHECK == 0 and k < N - 1:
-                Ve = _energy(P_e[d], S_e[d], ze, nxe) if nxe > 0 else 0.0
-                Vo = _energy(P_o[d], S_o[d], zo, nxo) if nxo > 0 else 0.0
+            if stop and k >= k_quiet and (k - k_quiet) % CHECK == 0 and k < N - 1:
+                if nxe > 0:
+                    _half_bound(P_e[d], S_e[d], g_e[d], W_e[d], pair_e[d], mod_e[d], ze, nxe, work, term_e)
+                if no > 0 and nxo > 0:
+                    _half_bound(P_o[d], S_o[d], g_o[d], W_o[d], pair_o[d], mod_o[d], zo, nxo, work, term_o)
                 done = True
                 for o in range(p):
                     bound = _steady(M_e[d], ze, nxe, o)
                     if no > 0:
                         bound += _steady(M_o[d], zo, nxo, o)
-                    bound = abs(bound) + np.sqrt(g_e[d, o] * Ve)
-                    if no > 0:
-                        bound += np.sqrt(g_o[d, o] * Vo)
+                    bound = abs(bound) + (term_e[o] if nxe > 0 else 0.0)
+                    if no > 0 and nxo > 0:
+                        bound += term_o[o]
                     if not (k >= kbest[o] + 1 and (bound * (1.0 + 1e-6) < best[o] or bound == 0.0)):
                         done = False
                         break

@@ -1,4 +1,4 @@
-"""LAPACK routines callable from numba-compiled code (``dgees``, ``dtrsyl``).
+"""LAPACK routines callable from numba-compiled code (``dgees``, ``dtrsyl``, ``dtrevc``).
 
 SciPy exports its LAPACK (32-bit integers) through ``scipy.linalg.cython_lapack``.
 The function addresses are registered with LLVM under private symbol names,
@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit, types
 from numba.core.extending import get_cython_function_address
 
-__all__ = ["schur_f", "trsyl_f", "to_f", "from_f"]
+__all__ = ["schur_f", "trsyl_f", "trevc_f", "to_f", "from_f"]
 
 
 def _register(name: str) -> str:
@@ -37,7 +37,13 @@ _dgees = types.ExternalFunction(_register("dgees"), types.void(
 _dtrsyl = types.ExternalFunction(_register("dtrsyl"), types.void(
     _c, _c, _i, _i, _i, _d, _i, _d, _i, _d, _i, _d, _i))
 
+# void dtrevc(side, howmny, select, n, t, ldt, vl, ldvl, vr, ldvr, mm, m, work, info)
+_dtrevc = types.ExternalFunction(_register("dtrevc"), types.void(
+    _c, _c, _i, _i, _d, _i, _d, _i, _d, _i, _i, _i, _d, _i))
+
 _N = ord("N")
+_R = ord("R")
+_A = ord("A")
 _V = ord("V")
 _T = ord("T")
 
@@ -102,3 +108,31 @@ def trsyl_f(trana, tranb, af, bf, cf):
             af.ctypes, lda[0:1].ctypes, bf.ctypes, lda[1:2].ctypes, cf.ctypes, lda[2:3].ctypes,
             scale.ctypes, ints[3:4].ctypes)
     return scale[0], ints[3]
+
+
+@njit(cache=True, nogil=True)
+def trevc_f(tf, vrf):
+    """Right eigenvectors of a quasi-triangular ``T`` in Schur canonical form (column-major), into ``vrf``.
+
+    Column ``j`` of ``V`` is the eigenvector of the real eigenvalue ``T[j, j]``;
+    for a complex pair in rows/columns ``j, j + 1`` the columns hold the real
+    and imaginary parts of the eigenvector of the eigenvalue with positive
+    imaginary part.  Each vector is scaled so that its largest component has
+    magnitude 1.  Returns LAPACK's ``info`` (0: success).
+    """
+    n = tf.shape[0]
+    ints = np.empty(4, dtype=np.int32)
+    ints[0] = n          # n, ldt, ldvr, mm
+    ints[1] = 1          # ldvl
+    ints[2] = 0          # m (out)
+    ints[3] = 0          # info
+    flags = np.empty(2, dtype=np.int8)
+    flags[0] = _R
+    flags[1] = _A
+    select = np.zeros(max(n, 1), dtype=np.int32)
+    vl = np.zeros(1)
+    work = np.empty(3 * max(n, 1))
+    _dtrevc(flags[0:1].ctypes, flags[1:2].ctypes, select.ctypes, ints[0:1].ctypes, tf.ctypes, ints[0:1].ctypes,
+            vl.ctypes, ints[1:2].ctypes, vrf.ctypes, ints[0:1].ctypes, ints[0:1].ctypes, ints[2:3].ctypes,
+            work.ctypes, ints[3:4].ctypes)
+    return ints[3]
