@@ -22,7 +22,7 @@ from railopt.analysis.indices import GRADIENT_OUTPUTS, STOCHASTIC_OUTPUTS
 from railopt.fast import evaluator as fe
 from railopt.fast import kernels
 from railopt.fast.expm import expm, solve
-from railopt.fast.lapack import from_f, schur_f, to_f, trsyl_f
+from railopt.fast.lapack import from_f, schur_f, to_f, trevc_f, trsyl_f
 from railopt.fast.symmetry import find_mirror, mirror_residual
 from railopt.linear import SSBatch
 from railopt.study import load_study, parse_study
@@ -107,6 +107,76 @@ def test_lapack_schur_and_sylvester():
     assert info == 0
     X = Ua @ (from_f(cf) / scale) @ Ub.T
     assert np.abs(A @ X + X @ B.T - C).max() < 1e-12 * np.abs(C).max()
+
+
+def test_lapack_eigenvectors_of_the_schur_factor():
+    """dtrevc's eigenvectors of a quasi-triangular T against numpy's eigenvalues: T v = lambda v."""
+    rng = np.random.default_rng(4)
+    T, _ = sla.schur(rng.standard_normal((9, 9)))
+    vf = np.zeros((9, 9))
+    assert trevc_f(to_f(T), vf) == 0
+    V = from_f(vf)
+    found, j = [], 0
+    while j < 9:
+        if j < 8 and T[j + 1, j] != 0.0:
+            v = V[:, j] + 1j * V[:, j + 1]
+            lam = (v.conj() @ T @ v) / (v.conj() @ v)
+            assert lam.imag > 0
+            found += [lam, lam.conj()]
+            j += 2
+        else:
+            v, lam = V[:, j], T[j, j]
+            found.append(lam)
+            j += 1
+        assert np.abs(T @ v - lam * v).max() < 1e-13 * np.abs(T).max()
+    assert np.allclose(np.sort_complex(np.array(found)), np.sort_complex(np.linalg.eigvals(T)), atol=1e-12)
+
+
+def test_exponential_in_schur_coordinates():
+    """The augmented exponential of a half in its Schur coordinates equals U^T e^{M dt} U of the dense half."""
+    rng = np.random.default_rng(6)
+    n, m, a, dt = 8, 2, -125.0, 1 / 110
+    A = rng.standard_normal((n, n)) - 3 * np.eye(n)
+    B = rng.standard_normal((n, m))
+    T, U = sla.schur(A)
+    Fs, Phs, Gas = kernels._split_exp(expm(kernels._augmented_m(T, U.T @ B, a, dt)), n, m)
+    F, Ph, Ga = kernels._split_exp(sla.expm(kernels._augmented_m(A, B, a, dt)), n, m)
+    W = sla.block_diag(U, np.eye(m))
+    for x, ref in ((Fs, W.T @ F @ W), (Phs, W.T @ Ph @ W), (Gas, W.T @ Ga)):
+        assert np.abs(x - ref).max() <= 1e-12 * np.abs(ref).max()
+    assert np.all(np.tril(Fs[:n, :n], -2) == 0.0)          # quasi-triangular, as the delay products assume
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_modal_bound_holds_for_every_later_time(seed):
+    """The modal stopping bound of a half is at least |c^T e(t)| at every later time (dense exponentials)."""
+    rng = np.random.default_rng(seed)
+    n, m, p = 10, 2, 3
+    A = rng.standard_normal((n, n)) * 2.0
+    A -= (np.linalg.eigvals(A).real.max() + 0.3) * np.eye(n)          # stable, slowest rate 0.3 1/s
+    B = rng.standard_normal((n, m))
+    C = rng.standard_normal((p, n + m))
+    T, U = sla.schur(A)
+    Cg = np.hstack([C[:, :n] @ U, C[:, n:]])
+    P, Wm, pair = np.zeros((n, n)), np.zeros((p, n)), np.zeros(n, dtype=np.int64)
+    S, M, g, modal = kernels._decay_data(T, U.T @ B, Cg, True, P, Wm, pair)
+    assert modal
+    x, v = rng.standard_normal(n), rng.standard_normal(m)
+    term = np.zeros(p)
+    kernels._half_bound(P, S, g, Wm, pair, modal, np.r_[x, v], n, np.zeros(2 * n), term)
+    e = x - S @ v
+    assert np.allclose(M @ v, Cg[:, :n] @ S @ v + Cg[:, n:] @ v)
+    worst = np.zeros(p)
+    for t in np.linspace(0.0, 20.0, 2001):
+        worst = np.maximum(worst, np.abs(Cg[:, :n] @ sla.expm(T * t) @ e))
+    assert np.all(worst <= term)
+    assert np.all(term < 100 * worst)                                  # and not a vacuous one
+    # the Lyapunov bound of the same state bounds it too (the fallback)
+    Pl = np.zeros((n, n))
+    S2, _, g2, modal2 = kernels._decay_data(T, U.T @ B, Cg, False, Pl, Wm, pair)
+    assert not modal2
+    kernels._half_bound(Pl, S2, g2, Wm, pair, modal2, np.r_[x, v], n, np.zeros(2 * n), term)
+    assert np.all(worst <= term)
 
 
 def test_refine_peak_matches_reference():
@@ -308,6 +378,23 @@ def test_early_stop_gives_the_full_record_peaks(monkeypatch):
     assert fe.last_run["gradient_steps"] == full_steps
     assert taken < 0.8 * full_steps
     np.testing.assert_array_equal(short, full)
+
+
+def test_modal_and_lyapunov_stopping_give_the_same_peaks(monkeypatch):
+    """Both stopping bounds are exact: the same peaks as the full record; the modal one stops earlier."""
+    st = load_study(CONFIGS / "modal_s4.yaml")
+    cl = build(st.design_values(random_designs(st, 24, 3)), st.config)
+    tau = evaluator._tau(cl)
+    _, modal, _ = fe.fast_stats(cl.sys, st.config.track, tau, STOCHASTIC_OUTPUTS, GRADIENT_OUTPUTS)
+    steps_modal = fe.last_run["gradient_steps"]
+    monkeypatch.setattr(fe, "MODAL_BOUND", False)
+    _, lyap, _ = fe.fast_stats(cl.sys, st.config.track, tau, STOCHASTIC_OUTPUTS, GRADIENT_OUTPUTS)
+    steps_lyap = fe.last_run["gradient_steps"]
+    monkeypatch.setattr(fe, "STOP_EARLY", False)
+    _, full, _ = fe.fast_stats(cl.sys, st.config.track, tau, STOCHASTIC_OUTPUTS, GRADIENT_OUTPUTS)
+    np.testing.assert_array_equal(modal, full)
+    np.testing.assert_array_equal(lyap, full)
+    assert steps_modal < steps_lyap
 
 
 # -- the numerical guard: every covariance solution is checked by its relative Lyapunov residual ------

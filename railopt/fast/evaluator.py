@@ -204,6 +204,8 @@ def _run(A, B, Cs, Cg, basis: Basis, track: Track, tau, dt, acc, ksteps, integra
         _parallel(kernels.phase_gradient, (*zoh, acc_e, acc_o, *decay, k_quiet, STOP_EARLY, info == kernels.OK,
                                            peaks, steps),
                   P, threads, chunk=8)
+    good = info == kernels.OK
+    last_run["modal_bound"] = last_run.get("modal_bound", 0) + int((decay[6] & (decay[13] | (no == 0)))[good].sum())
     last_run["gradient_steps"] = last_run.get("gradient_steps", 0) + int(steps.sum())
     last_run["gradient_steps_full"] = last_run.get("gradient_steps_full", 0) + int((info == kernels.OK).sum()) * acc.shape[0]
     return Y, info, peaks
