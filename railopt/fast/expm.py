@@ -69,15 +69,24 @@ def _pade_low(A, b):
 def _pade13(A):
     n = A.shape[0]
     b = _B13
-    ident = np.eye(n)
     A2 = _mm(A, A)
     A4 = _mm(A2, A2)
     A6 = _mm(A2, A4)
-    W1 = b[13] * A6 + b[11] * A4 + b[9] * A2
-    W2 = b[7] * A6 + b[5] * A4 + b[3] * A2 + b[1] * ident
+    W1 = np.empty((n, n))
+    W2 = np.empty((n, n))
+    Z1 = np.empty((n, n))
+    Z2 = np.empty((n, n))
+    for i in range(n):                      # the linear combinations in one pass, no temporaries
+        for j in range(n):
+            a2, a4, a6 = A2[i, j], A4[i, j], A6[i, j]
+            W1[i, j] = b[13] * a6 + b[11] * a4 + b[9] * a2
+            W2[i, j] = b[7] * a6 + b[5] * a4 + b[3] * a2
+            Z1[i, j] = b[12] * a6 + b[10] * a4 + b[8] * a2
+            Z2[i, j] = b[6] * a6 + b[4] * a4 + b[2] * a2
+        W2[i, i] += b[1]
+        Z2[i, i] += b[0]
     U = _mm(A, _mm(A6, W1) + W2)
-    Z1 = b[12] * A6 + b[10] * A4 + b[8] * A2
-    V = _mm(A6, Z1) + b[6] * A6 + b[4] * A4 + b[2] * A2 + b[0] * ident
+    V = _mm(A6, Z1) + Z2
     return U, V
 
 
@@ -108,12 +117,15 @@ def solve(A, B):
                     M[i, j] -= f * M[k, j]
                 for j in range(m):
                     X[i, j] -= f * X[k, j]
-    for k in range(n - 1, -1, -1):
+    for k in range(n - 1, -1, -1):          # row by row, the inner loops along the rows of X
+        for i in range(k + 1, n):
+            f = M[k, i]
+            if f != 0.0:
+                for j in range(m):
+                    X[k, j] -= f * X[i, j]
+        inv = 1.0 / M[k, k]
         for j in range(m):
-            acc = X[k, j]
-            for i in range(k + 1, n):
-                acc -= M[k, i] * X[i, j]
-            X[k, j] = acc / M[k, k]
+            X[k, j] *= inv
     return X
 
 
