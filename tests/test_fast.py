@@ -109,6 +109,23 @@ def test_lapack_schur_and_sylvester():
     assert np.abs(A @ X + X @ B.T - C).max() < 1e-12 * np.abs(C).max()
 
 
+def test_compiled_sylvester_matches_scipy():
+    """The compiled Bartels–Stewart solve on real Schur factors (1 x 1 and 2 x 2 blocks) against SciPy."""
+    rng = np.random.default_rng(7)
+    for n1, n2 in ((1, 1), (2, 3), (7, 5), (14, 14), (13, 1)):
+        A = rng.standard_normal((n1, n1)) * 3
+        B = rng.standard_normal((n2, n2)) * 3
+        A -= (np.linalg.eigvals(A).real.max() + 0.2) * np.eye(n1)
+        B -= (np.linalg.eigvals(B).real.max() + 0.2) * np.eye(n2)
+        T1, _ = sla.schur(A)
+        T2, _ = sla.schur(B)
+        Q = rng.standard_normal((n1, n2))
+        X, info = kernels._sylvester(T1, T2, Q)
+        assert info == 0
+        ref = sla.solve_sylvester(T1, T2.T, -Q)
+        assert np.abs(X - ref).max() <= 1e-12 * np.abs(ref).max()
+
+
 def test_lapack_eigenvectors_of_the_schur_factor():
     """dtrevc's eigenvectors of a quasi-triangular T against numpy's eigenvalues: T v = lambda v."""
     rng = np.random.default_rng(4)

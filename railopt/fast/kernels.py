@@ -216,22 +216,112 @@ def _augmented_schur(T, U, Bh, a):
 
 
 @njit(cache=True, nogil=True)
-def _sylvester(Tf1f, Tf2f, Qp):
+def _blocks(T):
+    """Start of the diagonal block (1 x 1 or 2 x 2) of a quasi-triangular ``T`` holding each row."""
+    n = T.shape[0]
+    start = np.empty(n, dtype=np.int64)
+    i = 0
+    while i < n:
+        start[i] = i
+        if i + 1 < n and T[i + 1, i] != 0.0:
+            start[i + 1] = i
+            i += 2
+        else:
+            i += 1
+    return start
+
+
+@njit(cache=True, nogil=True)
+def _small_solve(K, r, k):
+    """Solve the ``k x k`` system ``K x = r`` in place (partial pivoting); False if a pivot vanishes."""
+    for c in range(k):
+        p = c
+        for i in range(c + 1, k):
+            if abs(K[i, c]) > abs(K[p, c]):
+                p = i
+        if K[p, c] == 0.0 or not np.isfinite(K[p, c]):
+            return False
+        if p != c:
+            for j in range(k):
+                K[c, j], K[p, j] = K[p, j], K[c, j]
+            r[c], r[p] = r[p], r[c]
+        for i in range(c + 1, k):
+            f = K[i, c] / K[c, c]
+            for j in range(c, k):
+                K[i, j] -= f * K[c, j]
+            r[i] -= f * r[c]
+    for c in range(k - 1, -1, -1):
+        acc = r[c]
+        for j in range(c + 1, k):
+            acc -= K[c, j] * r[j]
+        r[c] = acc / K[c, c]
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _sylvester(T1, T2, Qp):
     """``X'`` with ``T1 X' + X' T2^T + Q' = 0`` for quasi-triangular ``T1``, ``T2`` (Schur coordinates).
 
-    ``Tf1f``, ``Tf2f``: the quasi-triangular factors in column-major order;
-    ``Q'``: the right-hand side in the same coordinates.  Returns ``(X', info)``.
+    Bartels–Stewart back substitution by block rows of ``T1`` (from the last):
+    the row panel's right-hand side is updated by one product with the rows
+    already solved, then the blocks of the row are solved from the last column
+    block on, each a 1, 2 or 4 unknown system (2 x 2 diagonal blocks of the
+    real Schur forms).  Returns ``(X', info)``, info 1 where a small system is
+    singular (eigenvalues of ``T1`` and ``-T2`` meet).
     """
-    n1 = Tf1f.shape[0]
-    n2 = Tf2f.shape[0]
+    n1 = T1.shape[0]
+    n2 = T2.shape[0]
+    X = np.empty((n1, n2))
     if n1 == 0 or n2 == 0:
         return np.zeros((n1, n2)), 0
-    cf = to_f(-Qp)
-    scale, info = trsyl_f(False, True, Tf1f, Tf2f, cf)
-    Xp = from_f(cf)
-    if scale != 1.0:
-        Xp = Xp / scale
-    return Xp, info
+    b1 = _blocks(T1)
+    b2 = _blocks(T2)
+    K = np.empty((4, 4))
+    r = np.empty(4)
+    R = np.empty((2, n2))
+    i_end = n1
+    while i_end > 0:
+        i0 = b1[i_end - 1]
+        si = i_end - i0
+        for a in range(si):                       # R = -Q[I, :] - T1[I, I_end:] X[I_end:, :]
+            for j in range(n2):
+                R[a, j] = -Qp[i0 + a, j]
+            for k in range(i_end, n1):
+                t = T1[i0 + a, k]
+                if t != 0.0:
+                    for j in range(n2):
+                        R[a, j] -= t * X[k, j]
+        j_end = n2
+        while j_end > 0:
+            j0 = b2[j_end - 1]
+            sj = j_end - j0
+            # unknowns x[a, b] -> index a * sj + b
+            for a in range(si):
+                for bb in range(sj):
+                    acc = R[a, j0 + bb]
+                    for l in range(j_end, n2):           # - X[I, l] T2[J, l]
+                        acc -= X[i0 + a, l] * T2[j0 + bb, l]
+                    r[a * sj + bb] = acc
+            if si == 1 and sj == 1:
+                den = T1[i0, i0] + T2[j0, j0]
+                if den == 0.0:
+                    return X, 1
+                X[i0, j0] = r[0] / den
+            else:
+                for a in range(si):
+                    for bb in range(sj):
+                        for c in range(si):
+                            for d in range(sj):
+                                K[a * sj + bb, c * sj + d] = ((T1[i0 + a, i0 + c] if d == bb else 0.0)
+                                                              + (T2[j0 + bb, j0 + d] if c == a else 0.0))
+                if not _small_solve(K, r, si * sj):
+                    return X, 1
+                for a in range(si):
+                    for bb in range(sj):
+                        X[i0 + a, j0 + bb] = r[a * sj + bb]
+            j_end = j0
+        i_end = i0
+    return X, 0
 
 
 #: largest condition estimate ``||V||_1 ||V^-1||_1`` of a half's eigenvector matrix for the modal stopping bound
@@ -624,14 +714,12 @@ def phase_stochastic(A, B, Cs, Cg, run, eidx, ew, oidx, ow, ieidx, iew, ioidx, i
         bo[no:, :] = Go
         phe = _delay_vectors(Fe, Tfe, be, ksteps, tau, integral)
         pho = _delay_vectors(Fo, Tfo, bo, ksteps, tau, integral)
-        Tfef = to_f(Tfe)
-        Tfof = to_f(Tfo)
         Qee = _q_block(be, phe, be, phe, q)               # Q' = Uf^T Q Uf, blocks
         Qoo = _q_block(bo, pho, bo, pho, q)
         Qeo = _q_block(be, phe, bo, pho, q)
-        Xee, s1 = _sylvester(Tfef, Tfef, Qee)
-        Xoo, s2 = _sylvester(Tfof, Tfof, Qoo)
-        Xeo, s3 = _sylvester(Tfef, Tfof, Qeo)
+        Xee, s1 = _sylvester(Tfe, Tfe, Qee)
+        Xoo, s2 = _sylvester(Tfo, Tfo, Qoo)
+        Xeo, s3 = _sylvester(Tfe, Tfo, Qeo)
         if s1 != 0 or s2 != 0 or s3 != 0:
             info[d] = SYLVESTER_FAILED
             continue
