@@ -490,6 +490,41 @@ def _split_exp(E, n, m):
     return F, Phi, Gam
 
 
+@njit(cache=True, nogil=True, fastmath=True)
+def _chains(FT, V, kmax, out, ksteps, lead):
+    """Propagate the columns ``V[i]`` by ``F`` together (independent chains), storing ``F^s b_i`` at the delays.
+
+    ``FT = F^T`` (``F`` quasi-upper triangular: row ``c`` of ``FT`` has no
+    entries beyond column ``c + 1``); chain ``i`` runs ``kmax[i]`` steps and ``out[i,
+    j]`` receives ``F^s b_i`` where ``s = ksteps[j] - ksteps[lead[i]]``.
+    """
+    nf = FT.shape[0]
+    nc = V.shape[0]
+    W = np.empty_like(V)
+    top = 0
+    for i in range(nc):
+        top = max(top, kmax[i])
+    for s in range(1, top + 1):
+        for i in range(nc):
+            if s > kmax[i]:
+                continue
+            for r in range(nf):
+                W[i, r] = 0.0
+            for c in range(nf):
+                vc = V[i, c]
+                hi = min(c + 2, nf)
+                for r in range(hi):
+                    W[i, r] += FT[c, r] * vc
+        V, W = W, V
+        for i in range(nc):
+            if s > kmax[i]:
+                continue
+            for j in range(lead[i] + 1, 4):
+                if ksteps[j] - ksteps[lead[i]] == s:
+                    for r in range(nf):
+                        out[lead[i], j, r] = V[i, r]
+
+
 @njit(cache=True, nogil=True)
 def _delay_vectors(F, Af, bvec, ksteps, tau, integral):
     """``phi[i, j] = e^{A_f (tau_j - tau_i)} b_i`` for ``i < j`` (zeros elsewhere), in Schur coordinates.
@@ -497,41 +532,35 @@ def _delay_vectors(F, Af, bvec, ksteps, tau, integral):
     ``Af`` is the quasi-triangular Schur factor of the filtered half and ``F =
     e^{Af dt}`` (zero below the first subdiagonal, which the products skip).
     ``bvec[:, i]`` is input ``i``'s column ``b_i``; with ``integral`` the delays
-    are ``ksteps * dt`` and ``F`` is applied repeatedly, otherwise one
-    exponential per delay.
+    are ``ksteps * dt`` and ``F`` is applied repeatedly (the three chains
+    together, :func:`_chains`), otherwise one exponential per delay.
     """
     nf = F.shape[0]
     phi = np.zeros((4, 4, nf))
     if nf == 0:
         return phi
-    for i in range(3):
-        if integral:
-            kmax = 0
+    if integral:
+        V = np.zeros((3, nf))
+        kmax = np.zeros(3, dtype=np.int64)
+        lead = np.arange(3)
+        for i in range(3):
+            for r in range(nf):
+                V[i, r] = bvec[r, i]
             for j in range(i + 1, 4):
-                kmax = max(kmax, ksteps[j] - ksteps[i])
-            v = np.ascontiguousarray(bvec[:, i])
-            w = np.empty(nf)
-            for j in range(i + 1, 4):
+                kmax[i] = max(kmax[i], ksteps[j] - ksteps[i])
                 if ksteps[j] == ksteps[i]:
-                    phi[i, j] = v
-            for s in range(1, kmax + 1):
-                for r in range(nf):
-                    acc = 0.0
-                    for c in range(max(r - 1, 0), nf):     # F quasi-upper triangular
-                        acc += F[r, c] * v[c]
-                    w[r] = acc
-                v, w = w, v
-                for j in range(i + 1, 4):
-                    if ksteps[j] - ksteps[i] == s:
-                        phi[i, j] = v
-        else:
-            for j in range(i + 1, 4):
-                E = expm(Af * (tau[j] - tau[i]))
-                for r in range(nf):
-                    acc = 0.0
-                    for c in range(nf):
-                        acc += E[r, c] * bvec[c, i]
-                    phi[i, j, r] = acc
+                    for r in range(nf):
+                        phi[i, j, r] = bvec[r, i]
+        _chains(np.ascontiguousarray(F.T), V, kmax, phi, ksteps, lead)
+        return phi
+    for i in range(3):
+        for j in range(i + 1, 4):
+            E = expm(Af * (tau[j] - tau[i]))
+            for r in range(nf):
+                acc = 0.0
+                for c in range(nf):
+                    acc += E[r, c] * bvec[c, i]
+                phi[i, j, r] = acc
     return phi
 
 
