@@ -569,20 +569,35 @@ def _q_block(b1, phi1, b2, phi2, q):
     """Block ``(h, k)`` of the Eq. 3.99 right-hand side in the chosen basis.
 
     ``q [sum_j b_j b_j^T + sum_{i<j} (phi_ij b_j^T + b_j phi_ij^T)]`` restricted
-    to rows of half ``h`` and columns of half ``k``.
+    to rows of half ``h`` and columns of half ``k``, formed as
+    ``q sum_j [(b_j + t_j) b_j^T + b_j t_j^T]`` with ``t_j = sum_{i<j} phi_ij``
+    (two rank-4 products).
     """
     n1 = b1.shape[0]
     n2 = b2.shape[0]
+    u1 = np.empty((4, n1))
+    t2 = np.empty((4, n2))
+    for j in range(4):
+        for r in range(n1):
+            acc = b1[r, j]
+            for i in range(j):
+                acc += phi1[i, j, r]
+            u1[j, r] = q * acc
+        for c in range(n2):
+            acc = 0.0
+            for i in range(j):
+                acc += phi2[i, j, c]
+            t2[j, c] = acc
     Q = np.zeros((n1, n2))
     for j in range(4):
         for r in range(n1):
-            x1 = b1[r, j]
+            x1 = u1[j, r]
+            y1 = q * b1[r, j]
+            if x1 == 0.0 and y1 == 0.0:
+                continue
             for c in range(n2):
-                val = x1 * b2[c, j]
-                for i in range(j):
-                    val += phi1[i, j, r] * b2[c, j] + b1[r, j] * phi2[i, j, c]
-                Q[r, c] += val
-    return q * Q
+                Q[r, c] += x1 * b2[c, j] + y1 * t2[j, c]
+    return Q
 
 
 @njit(cache=True, nogil=True)
