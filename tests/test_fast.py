@@ -23,7 +23,7 @@ from railopt.fast import evaluator as fe
 from railopt.fast import kernels
 from railopt.fast.expm import expm, solve
 from railopt.fast.lapack import from_f, schur_f, to_f, trevc_f, trsyl_f
-from railopt.fast.symmetry import find_mirror, mirror_residual
+from railopt.fast.symmetry import find_mirror, mirror_residual, mirror_residual_compiled
 from railopt.linear import SSBatch
 from railopt.study import load_study, parse_study
 from railopt.system import build
@@ -262,6 +262,15 @@ def test_decoupled_equals_full_model():
     tau = evaluator._tau(cl)
     m = find_mirror(cl.sys)
     assert m is not None and np.all(mirror_residual(cl.sys, m) < 1e-13)
+    # the compiled check the evaluator runs equals the numpy one, also on broken and non-finite designs
+    A, B = cl.sys.A.copy(), cl.sys.B.copy()
+    A[1][np.unravel_index(np.abs(A[1]).argmax(), A[1].shape)] *= 1.001
+    B[2, 5, 1] += 1.0
+    A[3, 2, 2] = np.nan
+    broken = SSBatch(A, B, cl.sys.C, cl.sys.D, cl.sys.states, cl.sys.inputs, cl.sys.outputs)
+    ref = mirror_residual(broken, m)
+    assert np.all(ref[[1, 2]] > 1e-6) and ref[3] == np.inf
+    np.testing.assert_allclose(mirror_residual_compiled(broken, m), ref, rtol=1e-14, atol=1e-300)
     Yd, pd_, infod = fe.fast_stats(cl.sys, st.config.track, tau, STOCHASTIC_OUTPUTS, GRADIENT_OUTPUTS)
     assert fe.last_run["halves"] == (cl.sys.nstates // 2, cl.sys.nstates // 2)
     Yf, pf, infof = fe.fast_stats(cl.sys, st.config.track, tau, STOCHASTIC_OUTPUTS, GRADIENT_OUTPUTS,

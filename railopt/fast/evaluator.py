@@ -41,7 +41,7 @@ from ..analysis.stochastic import RESIDUAL_TOL
 from ..linear import SSBatch
 from ..track import Track, gradient_accel, noise_intensity
 from . import kernels
-from .symmetry import Basis, Mirror, find_mirror, identity_basis, mirror_basis, mirror_residual
+from .symmetry import Basis, Mirror, find_mirror, identity_basis, mirror_basis, mirror_residual_compiled
 
 __all__ = ["fast_stats", "SYMMETRY_TOL", "THREADS", "pool", "last_run"]
 
@@ -66,9 +66,9 @@ last_run: dict = {}
 
 
 def _rows(sys: SSBatch, outputs: list[str]) -> np.ndarray:
-    """Output rows on ``[x; v]``: ``[C, D]`` of the named outputs, ``(P, p, n + 4)``."""
-    sel = sys.select(outputs=outputs)
-    return np.ascontiguousarray(np.concatenate([sel.C, sel.D], axis=2))
+    """Output rows on ``[x; v]``: ``[C, D]`` of the named outputs, ``(P, p, n + 4)`` (inputs ``vw1..vw4``)."""
+    idx = sys.output_index(outputs)
+    return np.ascontiguousarray(np.concatenate([sys.C[:, idx], sys.D[:, idx]], axis=2))
 
 
 def _unique_rows(Cg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -155,7 +155,7 @@ def _mirror(sys: SSBatch):
     key = (sys.states, sys.inputs)
     mirror = _MIRRORS.get(key)
     if mirror is not None:
-        sym = mirror_residual(sys, mirror) <= SYMMETRY_TOL
+        sym = mirror_residual_compiled(sys, mirror) <= SYMMETRY_TOL
         if sym.all():
             return mirror, sym
     found = find_mirror(sys)
@@ -164,7 +164,7 @@ def _mirror(sys: SSBatch):
     if len(_MIRRORS) > 256:
         _MIRRORS.clear()
     _MIRRORS[key] = found
-    return found, mirror_residual(sys, found) <= SYMMETRY_TOL
+    return found, mirror_residual_compiled(sys, found) <= SYMMETRY_TOL
 
 
 def _half_inputs(basis: Basis, acc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

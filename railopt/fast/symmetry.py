@@ -21,10 +21,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ..linear import SSBatch
 
-__all__ = ["Mirror", "find_mirror", "Basis", "mirror_basis", "identity_basis", "VEHICLE_MIRROR", "INPUT_MIRROR"]
+__all__ = ["Mirror", "find_mirror", "Basis", "mirror_basis", "identity_basis", "VEHICLE_MIRROR", "INPUT_MIRROR",
+           "mirror_residual", "mirror_residual_compiled"]
 
 #: state -> (partner, sign) of the fore–aft mirror for the side-view vehicle (Eq. 3.24, 3.102)
 VEHICLE_MIRROR: dict[str, tuple[str, int]] = {
@@ -117,6 +119,42 @@ def mirror_residual(sys: SSBatch, mirror: Mirror) -> np.ndarray:
             / np.maximum(np.abs(B).max(axis=1, initial=0.0), 1e-300)
     out = np.maximum(ra, rb)
     return np.where(np.isfinite(out), out, np.inf)
+
+
+@njit(cache=True, nogil=True)
+def _mirror_residual(A, B, perm, sign, inperm):
+    P, n = A.shape[0], A.shape[1]
+    m = B.shape[2]
+    out = np.empty(P)
+    for d in range(P):
+        sa = 0.0
+        ra = 0.0
+        sb = 0.0
+        rb = 0.0
+        finite = True
+        for i in range(n):
+            pi = perm[i]
+            for j in range(n):
+                a = A[d, i, j]
+                finite = finite and np.isfinite(a)
+                sa = max(sa, abs(a))
+                ra = max(ra, abs(A[d, pi, perm[j]] * (sign[i] * sign[j]) - a))
+            for j in range(m):
+                b = B[d, i, j]
+                finite = finite and np.isfinite(b)
+                sb = max(sb, abs(b))
+                rb = max(rb, abs(B[d, pi, inperm[j]] * sign[i] - b))
+        r = max(ra / max(sa, 1e-300), rb / max(sb, 1e-300))
+        out[d] = r if finite and np.isfinite(r) else np.inf
+    return out
+
+
+def mirror_residual_compiled(sys: SSBatch, mirror: Mirror) -> np.ndarray:
+    """:func:`mirror_residual` as one compiled loop over the designs (no temporaries of the batch's size)."""
+    A = np.ascontiguousarray(sys.A, dtype=float)
+    B = np.ascontiguousarray(sys.B, dtype=float)
+    return _mirror_residual(A, B, np.asarray(mirror.perm, dtype=np.int64), np.asarray(mirror.sign, dtype=float),
+                            np.asarray(INPUT_MIRROR, dtype=np.int64))
 
 
 @dataclass(frozen=True)
