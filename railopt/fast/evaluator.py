@@ -17,7 +17,8 @@ same time grid), organised for speed:
 * every half in the coordinates of its real Schur form (one factorisation for
   the Lyapunov solve, the exponential, the delay terms and the gradient);
 * compiled loops over the population (:mod:`.kernels`), in parallel threads,
-  with LAPACK ``dgees``/``dtrsyl`` for the Schur and Sylvester steps;
+  with LAPACK ``dgees`` for the Schur step, ``dtrevc`` for the eigenvectors of the
+  stopping bound and compiled Bartels–Stewart substitution for the Sylvester steps;
 * gradient outputs that are identical for the whole population (F_a = F_c
   for an ideal actuator) or identically zero (passive) computed once or not at
   all;

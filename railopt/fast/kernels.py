@@ -8,30 +8,37 @@ Table 5.1), or the identity (one half holding everything, the other empty).
 Each basis vector has at most two non-zero entries, given as index pairs and
 weights, so the change of basis is done here entry by entry.
 
-For each half ``h`` with ``n`` states and ``m`` track inputs:
+For each half ``h`` with ``n`` states and ``m`` track inputs, everything is
+computed in the coordinates of the real Schur form ``A_h = U T U^T`` (LAPACK
+``dgees``, one factorisation per half and design):
 
 * stochastic track (Eq. 3.99): the half filtered by the 20 Hz low-pass,
   ``A_f = [[A_h, B_h], [0, a I]]``, is block upper triangular (cascade), so its
   real Schur form follows from that of ``A_h`` alone:
-  ``A_f = diag(U, I) [[T, U^T B_h], [0, a I]] diag(U, I)^T``.  The covariance
-  blocks solve ``A_f,h X_hk + X_hk A_f,k^T + Q_hk = 0`` (Bartels–Stewart with
-  LAPACK ``dtrsyl``); the delayed-input cross terms ``e^{A_f d} b_i`` of
-  Eq. 3.99 are propagated with ``e^{A_f dt}`` when the delays are whole
-  multiples of the gradient step ``dt`` (otherwise one ``expm`` per delay);
-* gradient (Eq. 3.89): exact zero-order hold of ``[x; v]`` driven by the
+  ``A_f = U_f T_f U_f^T`` with ``U_f = diag(U, I)``, ``T_f = [[T, U^T B_h], [0, a I]]``.
+  The white-input columns ``b_j`` live on the filter states, which ``U_f``
+  leaves alone, so the right-hand side ``Q' = U_f^T Q U_f`` is formed directly
+  from the delayed-input cross terms ``e^{T_f d} b_i`` (propagated with
+  ``e^{T_f dt}`` when the delays are whole multiples of the gradient step
+  ``dt``, otherwise one ``expm`` per delay), and the covariance blocks solve
+  ``T_f,h X'_hk + X'_hk T_f,k^T + Q'_hk = 0`` by compiled Bartels–Stewart back
+  substitution (:func:`_sylvester`); ``Y = (C U_f) X' (C U_f)^T``;
+* gradient (Eq. 3.89): exact zero-order hold of ``[U^T x; v]`` driven by the
   piecewise-constant track acceleration.  One exponential of
 
-      M = [[A_h, B_h, B_h, 0], [0, a I, 0, 0], [0, 0, 0, I], [0, 0, 0, 0]] dt
+      M = [[T, U^T B_h, U^T B_h, 0], [0, a I, 0, 0], [0, 0, 0, I], [0, 0, 0, 0]] dt
 
-  gives both ``e^{A_f dt}`` (rows/columns x, f) and the ZOH pair
+  gives both ``e^{T_f dt}`` (rows/columns x, f) and the ZOH pair
   ``Phi, Gamma`` (rows x, v; columns x, v and a), because each of the two
   sub-systems is closed under M (block-triangular structure).
 
-The gradient recursion stops as soon as a Lyapunov-function bound shows that
-no later sample can reach the peak found so far (exact, see
-:func:`phase_gradient`).  Each design is first balanced by an exact diagonal
-similarity (:func:`_balance`).  The kernels release the GIL and work on a
-range of designs, so that the caller spreads a population over threads.
+The gradient recursion stops as soon as a bound shows that no later sample
+can reach the peak found so far (exact, see :func:`phase_gradient`): mode by
+mode from the eigenvectors of ``T`` (LAPACK ``dtrevc``) where they are well
+conditioned, otherwise from a Lyapunov function (:func:`_decay_data`).  Each
+design is first balanced by an exact diagonal similarity (:func:`_balance`).
+The kernels release the GIL and work on a range of designs, so that the
+caller spreads a population over threads.
 """
 from __future__ import annotations
 
