@@ -147,6 +147,25 @@ def test_delay_chains_equal_one_exponential_per_delay():
             assert np.abs(chained[i, j] - ref).max() <= 1e-11 * max(np.abs(ref).max(), 1e-300)
 
 
+def test_probe_residual_equals_the_dense_residual():
+    """The guard's probe residual of the even/odd blocks equals ||R v|| / (...) formed densely."""
+    rng = np.random.default_rng(0)
+    ne, no = 6, 5
+    sym = lambda M: M + M.T
+    Afe, Afo = rng.standard_normal((ne, ne)), rng.standard_normal((no, no))
+    Ufe, Ufo = np.linalg.qr(rng.standard_normal((ne, ne)))[0], np.linalg.qr(rng.standard_normal((no, no)))[0]
+    Xee, Xoo, Xeo = sym(rng.standard_normal((ne, ne))), sym(rng.standard_normal((no, no))), rng.standard_normal((ne, no))
+    Qee, Qoo, Qeo = sym(rng.standard_normal((ne, ne))), sym(rng.standard_normal((no, no))), rng.standard_normal((ne, no))
+    probe = rng.standard_normal((2, ne + no))
+    r = kernels._relative_residual(Afe, Ufe, Xee, Afo, Ufo, Xoo, Xeo, Qee, Qoo, Qeo, probe)
+    Uf, Af = sla.block_diag(Ufe, Ufo), sla.block_diag(Afe, Afo)
+    Xp, Qp = np.block([[Xee, Xeo], [Xeo.T, Xoo]]), np.block([[Qee, Qeo], [Qeo.T, Qoo]])
+    X, Q = Uf @ Xp @ Uf.T, Uf @ Qp @ Uf.T
+    R = Af @ X + X @ Af.T + Q
+    den = 2 * np.linalg.norm(Af) * np.linalg.norm(Xp) + np.linalg.norm(Qp)
+    assert r == pytest.approx(max(np.linalg.norm(R @ v) / np.linalg.norm(v) for v in probe) / den, rel=1e-13)
+
+
 def test_lapack_eigenvectors_of_the_schur_factor():
     """dtrevc's eigenvectors of a quasi-triangular T against numpy's eigenvalues: T v = lambda v."""
     rng = np.random.default_rng(4)

@@ -644,25 +644,6 @@ def _mv(M, x, trans):
 
 
 @njit(cache=True, nogil=True)
-def _residual_probe(Af1, Uf1, Xp, Uf2, Af2, Qp, v, trans):
-    """``R v`` (``trans``: ``R^T v``) for ``R = A1 X + X A2^T + Q``, ``X = Uf1 X' Uf2^T``, ``Q = Uf1 Q' Uf2^T``.
-
-    Only products with vectors: the residual of a solution is probed in the
-    balanced coordinates of the design, not in its Schur coordinates, so that
-    the Schur factorisation is checked too.
-    """
-    if not trans:
-        u = _mv(Uf2, v, True)
-        Xv = _mv(Uf1, _mv(Xp, u, False), False)
-        XAv = _mv(Uf1, _mv(Xp, _mv(Uf2, _mv(Af2, v, True), True), False), False)
-        return _mv(Af1, Xv, False) + XAv + _mv(Uf1, _mv(Qp, u, False), False)
-    u = _mv(Uf1, v, True)
-    XtAv = _mv(Uf2, _mv(Xp, _mv(Uf1, _mv(Af1, v, True), True), True), False)
-    Xtv = _mv(Uf2, _mv(Xp, u, True), False)
-    return XtAv + _mv(Af2, Xtv, False) + _mv(Uf2, _mv(Qp, u, True), False)
-
-
-@njit(cache=True, nogil=True)
 def _sq(M):
     acc = 0.0
     for x in M.ravel():
@@ -677,8 +658,10 @@ def _relative_residual(Afe, Ufe, Xee, Afo, Ufo, Xoo, Xeo, Qee, Qoo, Qeo, probe):
     With ``X = [[X_ee, X_eo], [X_eo^T, X_oo]]`` and ``A_f = diag(A_fe, A_fo)``:
     ``max_k ||R v_k|| / ((2 ||A_f||_F ||X||_F + ||Q||_F) ||v_k||)``, ``R = A_f X + X A_f^T + Q``
     (``||X||_F`` and ``||Q||_F`` from the Schur-coordinate blocks ``X'``, ``Q'``,
-    orthogonal invariance).  A
-    lower estimate of the relative residual that a gross error cannot escape.
+    orthogonal invariance), with ``X = U_f X' U_f^T`` and ``Q = U_f Q' U_f^T``.
+    Only products with vectors, in the balanced coordinates of the design (not
+    in its Schur coordinates, so that the Schur factorisation is checked too):
+    a lower estimate of the relative residual that a gross error cannot escape.
     """
     ne = Afe.shape[0]
     no = Afo.shape[0]
@@ -688,11 +671,21 @@ def _relative_residual(Afe, Ufe, Xee, Afo, Ufo, Xoo, Xeo, Qee, Qoo, Qeo, probe):
     for k in range(probe.shape[0]):
         ve = np.ascontiguousarray(probe[k, :ne])
         vo = np.ascontiguousarray(probe[k, ne:ne + no])
-        num = _sq(_residual_probe(Afe, Ufe, Xee, Ufe, Afe, Qee, ve, False)
-                  + (_residual_probe(Afe, Ufe, Xeo, Ufo, Afo, Qeo, vo, False) if no > 0 else np.zeros(ne)))
+        # R v = A_f U_f (X' u) + U_f (X' w + Q' u), u = U_f^T v, w = U_f^T A_f^T v (both halves at once)
+        ue = _mv(Ufe, ve, True)
+        we = _mv(Ufe, _mv(Afe, ve, True), True)
+        s1 = _mv(Xee, ue, False)
+        s2 = _mv(Xee, we, False) + _mv(Qee, ue, False)
         if no > 0:
-            num += _sq(_residual_probe(Afe, Ufe, Xeo, Ufo, Afo, Qeo, ve, True)
-                       + _residual_probe(Afo, Ufo, Xoo, Ufo, Afo, Qoo, vo, False))
+            uo = _mv(Ufo, vo, True)
+            wo = _mv(Ufo, _mv(Afo, vo, True), True)
+            s1 += _mv(Xeo, uo, False)
+            s2 += _mv(Xeo, wo, False) + _mv(Qeo, uo, False)
+        num = _sq(_mv(Afe, _mv(Ufe, s1, False), False) + _mv(Ufe, s2, False))
+        if no > 0:
+            t1 = _mv(Xeo, ue, True) + _mv(Xoo, uo, False)
+            t2 = _mv(Xeo, we, True) + _mv(Xoo, wo, False) + _mv(Qeo, ue, True) + _mv(Qoo, uo, False)
+            num += _sq(_mv(Afo, _mv(Ufo, t1, False), False) + _mv(Ufo, t2, False))
         rel = np.sqrt(num / (_sq(ve) + _sq(vo))) / den
         if not (rel <= worst):
             worst = rel
