@@ -216,8 +216,9 @@ def test_modal_bound_holds_for_every_later_time(seed):
     T, U = sla.schur(A)
     Cg = np.hstack([C[:, :n] @ U, C[:, n:]])
     P, Wm, pair = np.zeros((n, n)), np.zeros((p, n)), np.zeros(n, dtype=np.int64)
-    S, M, g, modal = kernels._decay_data(T, U.T @ B, Cg, True, P, Wm, pair)
-    assert modal
+    Vm, D, dt = np.zeros((p, n)), np.zeros((n, 2)), 0.01
+    S, M, g, modal = kernels._decay_data(T, U.T @ B, Cg, True, P, Wm, pair, Vm, D, dt)
+    assert modal > 0
     x, v = rng.standard_normal(n), rng.standard_normal(m)
     term = np.zeros(p)
     kernels._half_bound(P, S, g, Wm, pair, modal, np.r_[x, v], n, np.zeros(2 * n), term)
@@ -228,10 +229,17 @@ def test_modal_bound_holds_for_every_later_time(seed):
         worst = np.maximum(worst, np.abs(Cg[:, :n] @ sla.expm(T * t) @ e))
     assert np.all(worst <= term)
     assert np.all(term < 100 * worst)                                  # and not a vacuous one
+    # the free response stepped mode by mode: eta <- D eta reproduces c^T e^{T k dt} e
+    assert modal == 2
+    eta = P @ e
+    for k in range(50):
+        ref = Cg[:, :n] @ sla.expm(T * k * dt) @ e
+        assert np.abs(Vm @ eta - ref).max() <= 1e-12 * np.abs(Cg[:, :n]).max() * np.abs(e).max()
+        kernels._modal_advance(D, pair, eta, n)
     # the Lyapunov bound of the same state bounds it too (the fallback)
     Pl = np.zeros((n, n))
-    S2, _, g2, modal2 = kernels._decay_data(T, U.T @ B, Cg, False, Pl, Wm, pair)
-    assert not modal2
+    S2, _, g2, modal2 = kernels._decay_data(T, U.T @ B, Cg, False, Pl, Wm, pair, Vm, D, dt)
+    assert modal2 == 0
     kernels._half_bound(Pl, S2, g2, Wm, pair, modal2, np.r_[x, v], n, np.zeros(2 * n), term)
     assert np.all(worst <= term)
 
@@ -447,20 +455,27 @@ def test_early_stop_gives_the_full_record_peaks(monkeypatch):
 
 
 def test_modal_and_lyapunov_stopping_give_the_same_peaks(monkeypatch):
-    """Both stopping bounds are exact: the same peaks as the full record; the modal one stops earlier."""
+    """Both stopping bounds are exact: the same peaks as the full record; the modal one stops earlier.
+
+    With modal data the free response after the gradient is stepped mode by mode; without, by the
+    dense ZOH matrix: one result two ways, equal to rounding.
+    """
     st = load_study(CONFIGS / "modal_s4.yaml")
     cl = build(st.design_values(random_designs(st, 24, 3)), st.config)
     tau = evaluator._tau(cl)
-    _, modal, _ = fe.fast_stats(cl.sys, st.config.track, tau, STOCHASTIC_OUTPUTS, GRADIENT_OUTPUTS)
-    steps_modal = fe.last_run["gradient_steps"]
-    monkeypatch.setattr(fe, "MODAL_BOUND", False)
-    _, lyap, _ = fe.fast_stats(cl.sys, st.config.track, tau, STOCHASTIC_OUTPUTS, GRADIENT_OUTPUTS)
-    steps_lyap = fe.last_run["gradient_steps"]
-    monkeypatch.setattr(fe, "STOP_EARLY", False)
-    _, full, _ = fe.fast_stats(cl.sys, st.config.track, tau, STOCHASTIC_OUTPUTS, GRADIENT_OUTPUTS)
-    np.testing.assert_array_equal(modal, full)
-    np.testing.assert_array_equal(lyap, full)
-    assert steps_modal < steps_lyap
+    run = lambda: (fe.fast_stats(cl.sys, st.config.track, tau, STOCHASTIC_OUTPUTS, GRADIENT_OUTPUTS)[1],
+                   fe.last_run["gradient_steps"])
+    out = {}
+    for modal in (True, False):
+        monkeypatch.setattr(fe, "MODAL_BOUND", modal)
+        for stop in (True, False):
+            monkeypatch.setattr(fe, "STOP_EARLY", stop)
+            out[modal, stop] = run()
+    assert fe.last_run["modal_steps"] == 0
+    for modal in (True, False):
+        np.testing.assert_array_equal(out[modal, True][0], out[modal, False][0])
+    np.testing.assert_allclose(out[True, True][0], out[False, True][0], rtol=1e-11, atol=0)
+    assert out[True, True][1] < out[False, True][1]
 
 
 # -- the numerical guard: every covariance solution is checked by its relative Lyapunov residual ------

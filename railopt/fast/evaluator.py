@@ -189,7 +189,8 @@ def _run(A, B, Cs, Cg, basis: Basis, track: Track, tau, dt, acc, ksteps, integra
     decay = []
     for nh, mh in ((ne, me), (no, mo)):
         decay += [np.zeros((P, nh, nh)), np.zeros((P, nh, mh)), np.zeros((P, pg, mh)), np.zeros((P, pg)),
-                  np.zeros((P, pg, nh)), np.zeros((P, nh), dtype=np.int64), np.zeros(P, dtype=np.bool_)]
+                  np.zeros((P, pg, nh)), np.zeros((P, nh), dtype=np.int64), np.zeros(P, dtype=np.int64),
+                  np.zeros((P, pg, nh)), np.zeros((P, nh, 2))]
     run = np.ones(P, dtype=np.bool_)
     _parallel(kernels.phase_stochastic,
               (A, B, Cs, Cg, run, basis.eidx, basis.ew, basis.oidx, basis.ow,
@@ -206,7 +207,9 @@ def _run(A, B, Cs, Cg, basis: Basis, track: Track, tau, dt, acc, ksteps, integra
                                            peaks, steps),
                   P, threads, chunk=8)
     good = info == kernels.OK
-    last_run["modal_bound"] = last_run.get("modal_bound", 0) + int((decay[6] & (decay[13] | (no == 0)))[good].sum())
+    kind_e, kind_o = decay[6], (decay[15] if no else np.full(P, 2))
+    last_run["modal_bound"] = last_run.get("modal_bound", 0) + int(((kind_e > 0) & (kind_o > 0))[good].sum())
+    last_run["modal_steps"] = last_run.get("modal_steps", 0) + int(((kind_e == 2) & (kind_o == 2))[good].sum())
     last_run["gradient_steps"] = last_run.get("gradient_steps", 0) + int(steps.sum())
     last_run["gradient_steps_full"] = last_run.get("gradient_steps_full", 0) + int((info == kernels.OK).sum()) * acc.shape[0]
     return Y, info, peaks

@@ -347,8 +347,12 @@ def _norm1(A):
     return best
 
 
+#: largest condition estimate for running the free response (after the gradient) mode by mode
+MODAL_STEP_COND = 1e3
+
+
 @njit(cache=True, nogil=True)
-def _modal_data(T, Cx, Vi, Wm, pair):
+def _modal_data(T, Cx, Vi, Wm, pair, Vm, D, dt):
     """Modal form of the stopping bound for one half (Schur coordinates); returns ``(ok, err)``.
 
     With the eigenvectors ``V`` of ``T`` (LAPACK ``dtrevc``; a complex pair
@@ -359,7 +363,12 @@ def _modal_data(T, Cx, Vi, Wm, pair):
     ``w_oj = |c_o^T v_j|`` or ``|c_o^T (v_j + i v_j+1)|``.  Fills ``Vi = V^-1``,
     ``Wm = w`` and ``pair`` (1: first of a pair, -1: second, 0: real);
     ``err[o]`` bounds the rounding of ``eta`` (times ``max_j a_j``).  ``ok`` is
-    False where ``V`` is too ill-conditioned (:data:`MODAL_COND`).
+    0 where ``V`` is too ill-conditioned (:data:`MODAL_COND`), 2 where it is
+    conditioned well enough to step the free response mode by mode
+    (:data:`MODAL_STEP_COND`), else 1.  For that, ``Vm = C_x V`` and ``D``
+    holds the one-step map of each mode: ``e^{lambda dt}`` (real) or, for a
+    pair ``alpha +- i beta``, ``e^{alpha dt} (cos, sin)(beta dt)`` with
+    ``[eta_j; eta_j+1] <- [[c, s], [-s, c]] [eta_j; eta_j+1]``.
     """
     n = T.shape[0]
     p = Cx.shape[0]
@@ -367,12 +376,12 @@ def _modal_data(T, Cx, Vi, Wm, pair):
     vf = np.zeros((n, n))
     info = trevc_f(to_f(T), vf)
     if info != 0:
-        return False, err
+        return 0, err
     V = from_f(vf)
     Vi[:, :] = solve(V, np.eye(n))
     cond = _norm1(V) * _norm1(Vi)
     if not (cond <= MODAL_COND):
-        return False, err
+        return 0, err
     for j in range(n):
         pair[j] = 0
     j = 0
@@ -384,25 +393,40 @@ def _modal_data(T, Cx, Vi, Wm, pair):
         else:
             j += 1
     for o in range(p):
+        for j in range(n):
+            acc = 0.0
+            for i in range(n):
+                acc += Cx[o, i] * V[i, j]
+            Vm[o, j] = acc
+    for o in range(p):
         tot = 0.0
         for j in range(n):
             if pair[j] == -1:
                 Wm[o, j] = 0.0
                 continue
-            re = 0.0
-            im = 0.0
-            for i in range(n):
-                re += Cx[o, i] * V[i, j]
-                if pair[j] == 1:
-                    im += Cx[o, i] * V[i, j + 1]
+            re = Vm[o, j]
+            im = Vm[o, j + 1] if pair[j] == 1 else 0.0
             Wm[o, j] = np.sqrt(re * re + im * im)
             tot += Wm[o, j]
         err[o] = 8.0 * n * cond * 2.3e-16 * tot
-    return True, err
+    for j in range(n):
+        if pair[j] == 1:
+            alpha = 0.5 * (T[j, j] + T[j + 1, j + 1])
+            det = T[j, j] * T[j + 1, j + 1] - T[j, j + 1] * T[j + 1, j]
+            beta = np.sqrt(max(det - alpha * alpha, 0.0))
+            r = np.exp(alpha * dt)
+            D[j, 0] = r * np.cos(beta * dt)
+            D[j, 1] = r * np.sin(beta * dt)
+        elif pair[j] == 0:
+            D[j, 0] = np.exp(T[j, j] * dt)
+            D[j, 1] = 0.0
+    if not np.all(np.isfinite(Vm)):
+        return 1, err
+    return (2 if cond <= MODAL_STEP_COND else 1), err
 
 
 @njit(cache=True, nogil=True)
-def _decay_data(T, Bs, Cg, modal, P, Wm, pair):
+def _decay_data(T, Bs, Cg, modal, P, Wm, pair, Vm, D, dt):
     """Data of the gradient stopping test for one half, in its Schur coordinates (outputs ``Cg`` on ``[x; v]``).
 
     ``T = U^T A U`` (quasi-triangular), ``Bs = U^T B``, ``Cg = [C_x U, C_v]``.
@@ -417,7 +441,8 @@ def _decay_data(T, Bs, Cg, modal, P, Wm, pair):
       and ``|c^T e| <= sqrt(c^T P^-1 c) sqrt(V(e))`` (Cauchy–Schwarz in the P
       norm); ``g_o = c_o^T P^-1 c_o``, ``inf`` where ``P`` is not usable.
 
-    Fills ``P``, ``Wm``, ``pair``; returns ``(S, M, g, is_modal)``.
+    Fills ``P``, ``Wm``, ``pair``, ``Vm``, ``D``; returns ``(S, M, g, kind)`` with
+    ``kind`` 0 (Lyapunov) or that of :func:`_modal_data`.
     """
     n = T.shape[0]
     m = Bs.shape[1]
@@ -429,14 +454,14 @@ def _decay_data(T, Bs, Cg, modal, P, Wm, pair):
         for o in range(p):
             for c in range(m):
                 M[o, c] = Cg[o, c]
-        return S, M, g, False
+        return S, M, g, 0
     S = -solve(T, Bs)
     Cx = np.ascontiguousarray(Cg[:, :n])
     M = _mm(Cx, S) + Cg[:, n:]
     if modal:
-        ok, err = _modal_data(T, Cx, P, Wm, pair)
-        if ok:
-            return S, M, err, True
+        kind, err = _modal_data(T, Cx, P, Wm, pair, Vm, D, dt)
+        if kind > 0:
+            return S, M, err, kind
     Tf = to_f(T)
     cf = to_f(-np.eye(n))
     scale, info = trsyl_f(True, False, Tf, Tf, cf)          # T^T X + X T = -I
@@ -455,7 +480,7 @@ def _decay_data(T, Bs, Cg, modal, P, Wm, pair):
             ok = False
     if not ok:
         g[:] = np.inf
-    return S, M, g, False
+    return S, M, g, 0
 
 
 @njit(cache=True, nogil=True)
@@ -696,7 +721,8 @@ def _relative_residual(Afe, Ufe, Xee, Afo, Ufo, Xoo, Xeo, Qee, Qoo, Qeo, probe):
 def phase_stochastic(A, B, Cs, Cg, run, eidx, ew, oidx, ow, ieidx, iew, ioidx, iow,
                      a, q, dt, ksteps, tau, integral, margin, probe, tol,
                      modal, Y, info, Phi_e, Gam_e, Phi_o, Gam_o,
-                     P_e, S_e, M_e, g_e, W_e, pair_e, mod_e, P_o, S_o, M_o, g_o, W_o, pair_o, mod_o, lo, hi):
+                     P_e, S_e, M_e, g_e, W_e, pair_e, mod_e, Vm_e, D_e,
+                     P_o, S_o, M_o, g_o, W_o, pair_o, mod_o, Vm_o, D_o, lo, hi):
     """Covariances ``Y`` of the stochastic outputs and the ZOH data of the gradient, designs ``lo:hi``.
 
     ``Cs``, ``Cg``: output rows on ``[x; v]`` (``n + 4`` columns).  Fills ``Y``
@@ -793,8 +819,10 @@ def phase_stochastic(A, B, Cs, Cg, run, eidx, ew, oidx, ow, ieidx, iew, ioidx, i
         _fuse(Phe, Gae, Cge, Phi_e[d], Gam_e[d])
         if no + mo > 0:
             _fuse(Pho, Gao, Cgo, Phi_o[d], Gam_o[d])
-        S_e[d], M_e[d], g_e[d], mod_e[d] = _decay_data(Te, Bse, Cge, modal, P_e[d], W_e[d], pair_e[d])
-        S_o[d], M_o[d], g_o[d], mod_o[d] = _decay_data(To, Bso, Cgo, modal, P_o[d], W_o[d], pair_o[d])
+        S_e[d], M_e[d], g_e[d], mod_e[d] = _decay_data(Te, Bse, Cge, modal, P_e[d], W_e[d], pair_e[d], Vm_e[d],
+                                                       D_e[d], dt)
+        S_o[d], M_o[d], g_o[d], mod_o[d] = _decay_data(To, Bso, Cgo, modal, P_o[d], W_o[d], pair_o[d], Vm_o[d],
+                                                       D_o[d], dt)
         info[d] = OK
 
 
@@ -877,7 +905,7 @@ def _half_bound(P, S, g, Wm, pair, modal, z, n, work, term):
         for j in range(n):
             acc += P[i, j] * e[j]
         u[i] = acc
-    if modal:
+    if modal > 0:
         top = 0.0
         for j in range(n):
             if pair[j] == 1:
@@ -910,8 +938,99 @@ def _steady(M, z, n, o):
 
 
 @njit(cache=True, nogil=True)
+def _modal_start(Vi, S, M, z, n, eta, yss, work):
+    """``eta = V^-1 (x - S v)`` and ``yss += M v`` of one half at the start of the free response."""
+    m = S.shape[1]
+    for i in range(n):
+        acc = z[i]
+        for c in range(m):
+            acc -= S[i, c] * z[n + c]
+        work[i] = acc
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += Vi[i, j] * work[j]
+        eta[i] = acc
+    for o in range(yss.shape[0]):
+        acc = 0.0
+        for c in range(m):
+            acc += M[o, c] * z[n + c]
+        yss[o] += acc
+
+
+@njit(cache=True, nogil=True)
+def _modal_advance(D, pair, eta, n):
+    """One step of the free response of one half, mode by mode (:func:`_modal_data`)."""
+    for j in range(n):
+        if pair[j] == 1:
+            c, s = D[j, 0], D[j, 1]
+            a, b = eta[j], eta[j + 1]
+            eta[j] = c * a + s * b
+            eta[j + 1] = c * b - s * a
+        elif pair[j] == 0:
+            eta[j] *= D[j, 0]
+
+
+@njit(cache=True, nogil=True)
+def _modal_bound(Wm, pair, err, eta, n, o):
+    """``sum_j w_oj a_j + err_o max_j a_j`` for the amplitudes of ``eta`` (see :func:`_half_bound`)."""
+    acc = 0.0
+    top = 0.0
+    for j in range(n):
+        if pair[j] == 1:
+            a = np.sqrt(eta[j] * eta[j] + eta[j + 1] * eta[j + 1])
+        elif pair[j] == 0:
+            a = abs(eta[j])
+        else:
+            continue
+        acc += Wm[o, j] * a
+        top = max(top, a)
+    return acc + err[o] * top
+
+
+@njit(cache=True, nogil=True)
+def _free_response(Vm_e, D_e, pair_e, Vi_e, S_e, M_e, err_e, W_e, ze, ne,
+                   Vm_o, D_o, pair_o, Vi_o, S_o, M_o, err_o, W_o, zo, no,
+                   k0, N, k_quiet, stop, CHECK, y, best, kbest, eta_e, eta_o, yss, work):
+    """Samples ``k0..`` of the free response mode by mode (both halves), with the stopping test; returns the last."""
+    p = y.shape[1]
+    yss[:] = 0.0
+    _modal_start(Vi_e, S_e, M_e, ze, ne, eta_e, yss, work)
+    if no > 0:
+        _modal_start(Vi_o, S_o, M_o, zo, no, eta_o, yss, work)
+    for k in range(k0, N):
+        for o in range(p):
+            acc = yss[o]
+            for j in range(ne):
+                acc += Vm_e[o, j] * eta_e[j]
+            for j in range(no):
+                acc += Vm_o[o, j] * eta_o[j]
+            y[k, o] = acc
+            v = abs(acc)
+            if v > best[o]:
+                best[o] = v
+                kbest[o] = k
+        if stop and k >= k_quiet and (k - k_quiet) % CHECK == 0 and k < N - 1:
+            done = True
+            for o in range(p):
+                bound = abs(yss[o]) + _modal_bound(W_e, pair_e, err_e, eta_e, ne, o)
+                if no > 0:
+                    bound += _modal_bound(W_o, pair_o, err_o, eta_o, no, o)
+                if not (k >= kbest[o] + 1 and (bound * (1.0 + 1e-6) < best[o] or bound == 0.0)):
+                    done = False
+                    break
+            if done:
+                return k
+        _modal_advance(D_e, pair_e, eta_e, ne)
+        if no > 0:
+            _modal_advance(D_o, pair_o, eta_o, no)
+    return N - 1
+
+
+@njit(cache=True, nogil=True)
 def phase_gradient(Phi_e, Gam_e, Phi_o, Gam_o, acc_e, acc_o,
-                   P_e, S_e, M_e, g_e, W_e, pair_e, mod_e, P_o, S_o, M_o, g_o, W_o, pair_o, mod_o,
+                   P_e, S_e, M_e, g_e, W_e, pair_e, mod_e, Vm_e, D_e,
+                   P_o, S_o, M_o, g_o, W_o, pair_o, mod_o, Vm_o, D_o,
                    k_quiet, stop, run, peaks, steps, lo, hi):
     """Gradient peaks of every output row, ``peaks`` (P, p), designs ``lo:hi``, exact ZOH recursion.
 
@@ -920,8 +1039,11 @@ def phase_gradient(Phi_e, Gam_e, Phi_o, Gam_o, acc_e, acc_o,
     ``|y_ss| + sum_h b_h`` on all later samples (:func:`_half_bound`)
     is below the largest sample so far and the sample after it is known, so
     the peak and its parabola are those of the full record (``stop`` False:
-    no stopping, the whole record).  ``steps[d]`` receives the number of
-    steps taken.
+    no stopping, the whole record).  Where both halves are well conditioned
+    (:func:`_modal_data` kind 2) the free response from ``k_quiet`` on is
+    stepped mode by mode (``y = y_ss + C_x V eta``, ``eta <- D eta``, O(n) per
+    step) instead of by ``Phi``.  ``steps[d]`` receives the number of steps
+    taken.
     """
     p = peaks.shape[1]
     N = acc_e.shape[0]
@@ -944,6 +1066,9 @@ def phase_gradient(Phi_e, Gam_e, Phi_o, Gam_o, acc_e, acc_o,
     work = np.zeros(2 * max(nxe, nxo, 1))
     term_e = np.zeros(p)
     term_o = np.zeros(p)
+    eta_e = np.zeros(max(nxe, 1))
+    eta_o = np.zeros(max(nxo, 1))
+    yss = np.zeros(p)
     for d in range(lo, min(hi, Phi_e.shape[0])):
         if not run[d]:
             continue
@@ -956,7 +1081,15 @@ def phase_gradient(Phi_e, Gam_e, Phi_o, Gam_o, acc_e, acc_o,
         Phe, Gae = Phi_e[d], Gam_e[d]
         Pho, Gao = Phi_o[d], Gam_o[d]
         last = N - 1
+        free = nxe > 0 and mod_e[d] == 2 and (nxo == 0 or no == 0 or mod_o[d] == 2)
+        nfo = nxo if no > 0 else 0
         for k in range(N):
+            if free and k >= k_quiet:
+                last = _free_response(Vm_e[d], D_e[d], pair_e[d], P_e[d], S_e[d], M_e[d], g_e[d], W_e[d], ze, nxe,
+                                      Vm_o[d], D_o[d], pair_o[d], P_o[d], S_o[d], M_o[d], g_o[d], W_o[d], zo,
+                                      nfo, k, N, k_quiet, stop, CHECK, y, best, kbest,
+                                      eta_e, eta_o, yss, work)
+                break
             quiet = k >= k_quiet
             _step(Phe, Gae, ze, acc_e[k], we, quiet)          # we = [z_e(k+1); y_e(k)]
             for o in range(p):
