@@ -6,7 +6,8 @@
 * The nonlinear force in the loop is exactly kappa |z'_v,i| z_D,i (sign and wiring).
 * kappa > 0 stiffens the suspension on the gradient (smaller deflection and force).
 * The control-variate estimate agrees with the plain one within their errors.
-* The compiled kernel equals the pure-Python reference; a population equals
+* The compiled kernel equals the pure-Python reference, and its lane-blocked form the
+  one-design form to the last bit; a population equals
   its designs evaluated one by one; an unstable design is infeasible, not a crash.
 """
 import glob
@@ -133,6 +134,36 @@ def test_compiled_kernel_equals_reference_kernel():
         timesim._kernel = kern
     np.testing.assert_allclose(mom, mom_py, rtol=1e-10)
     assert (ok == ok_py).all()
+
+
+@pytest.mark.parametrize("store, n_batch", [(False, 4), (True, 0), (True, 4)])
+def test_lane_kernel_is_the_one_design_kernel_to_the_last_bit(store, n_batch):
+    """Blocks of LANES designs side by side (threads over blocks, a padded block, a diverging design)
+    give exactly the one-design kernel's numbers."""
+    rng = np.random.default_rng(1)
+    P, n, mu, p = timesim.LANES + 3, 5, 4, 4
+    A = rng.normal(size=(P, n, n)) - 4 * np.eye(n)
+    A[2] += 8 * np.eye(n)                                      # unstable: diverges inside a block
+    sys = SSBatch(A, rng.normal(size=(P, n, mu + 2)), rng.normal(size=(P, 4 + p, n)),
+                  np.concatenate([np.zeros((P, 4, mu + 2)), rng.normal(size=(P, p, mu + 2))], axis=1),
+                  tuple(f"x{i}" for i in range(n)), ("a", "b", "c", "d", "Fnl1", "Fnl2"),
+                  ("vel_L", "vel_T", "zD1", "zD2") + tuple(f"y{i}" for i in range(p)))
+    U = rng.normal(size=(600, mu))
+    outs = [f"y{i}" for i in range(p)]
+    args = dict(kappa=rng.random(P), n_warm=40 if n_batch else 0, n_batch=n_batch, pairs=[("y0", "y1")], store=store)
+    lanes = timesim.simulate_inputs(sys, U, 0.01, outs, **args)
+    kern = timesim._kernel
+    try:
+        timesim._kernel = timesim._kernel_one
+        one = timesim.simulate_inputs(sys, U, 0.01, outs, **args)
+        timesim._kernel = lambda *a: kern(*a, threads=2)
+        two = timesim.simulate_inputs(sys, U, 0.01, outs, **args)
+    finally:
+        timesim._kernel = kern
+    assert list(one[2]) == [k != 2 for k in range(P)]
+    for a, b, c in zip(one, lanes, two):
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(a, c)
 
 
 def test_population_equals_designs_one_by_one_and_is_seeded():

@@ -64,6 +64,7 @@ N_BATCH = 20              # batches for the batch-means standard error
 NL_SIGNALS = ("vel_L", "vel_T", "zD1", "zD2")   # outputs the nonlinear force is computed from
 NL_INPUTS = ("Fnl1", "Fnl2")                    # inputs the nonlinear force enters at
 _DIVERGED = 1e6           # |state| beyond this: the simulation diverged
+LANES = 8                 # designs simulated side by side in one compiled block (the lanes of its inner loops)
 
 
 # -- grid and discretisation ----------------------------------------------------------------
@@ -128,7 +129,8 @@ try:  # pragma: no cover - exercised whenever numba is installed (a declared dep
             out[i] = s
 
     @numba.njit(cache=True)
-    def _kernel(Phi, Gam, Cy, Dy, Cn, kappa, U, n_warm, n_batch, batch_len, pa, pb, store):
+    def _kernel_one(Phi, Gam, Cy, Dy, Cn, kappa, U, n_warm, n_batch, batch_len, pa, pb, store):
+        """Compiled :func:`_kernel_py`, one design after the other (the twin of :func:`_kernel_lanes`)."""
         P, n = Phi.shape[0], Phi.shape[1]
         p, mu, m = Cy.shape[1], U.shape[1], Gam.shape[2]
         npair = pa.shape[0]
@@ -182,8 +184,147 @@ try:  # pragma: no cover - exercised whenever numba is installed (a declared dep
                     for i in range(p + npair):
                         mom[k, b, i] /= batch_len
         return mom, ys, ok
+
+    @numba.njit(cache=True, nogil=True)
+    def _kernel_lanes(M, Cyd, Cn, kappa, U, n_warm, n_batch, batch_len, pa, pb, store, mom, ys, ok, blo, bhi):
+        """Blocks ``blo..bhi`` of :data:`LANES` designs, simulated side by side (in place into ``mom, ys, ok``).
+
+        ``M[blk] = [Phi | Gam]`` ``(n, n + m, LANES)``, ``Cyd[blk] = [Cy | Dy]`` ``(p, n + m, LANES)``,
+        ``Cn[blk]`` ``(4, n, LANES)``, ``kappa[blk]`` ``(LANES,)``: the design index is the last
+        (contiguous) axis, so every inner loop runs over the lanes.  Each lane performs the
+        operations of :func:`_kernel_py` in the same order (the same floating-point result); a lane
+        that diverges stops accumulating and is zeroed.
+        """
+        n, nm, L = M.shape[1], M.shape[2], M.shape[3]
+        p, mu = Cyd.shape[1], U.shape[1]
+        npair = pa.shape[0]
+        nsteps = n_warm + n_batch * batch_len
+        P = ok.shape[0]
+        v = np.zeros((nm, L))
+        xn = np.zeros((n, L))
+        y = np.zeros((p, L))
+        z = np.zeros((4, L))
+        acc = np.zeros((p + npair, L))
+        alive = np.zeros(L)
+        bad = np.zeros(L)
+        for blk in range(blo, bhi):
+            base = blk * L
+            Mb, Cb, Nb, kb = M[blk], Cyd[blk], Cn[blk], kappa[blk]
+            v[:, :] = 0.0
+            acc[:, :] = 0.0
+            for b in range(L):
+                alive[b] = 1.0 if base + b < P else 0.0
+            for t in range(nsteps):
+                z[:, :] = 0.0
+                for j in range(n):
+                    for c in range(4):
+                        for b in range(L):
+                            z[c, b] += Nb[c, j, b] * v[j, b]
+                for j in range(mu):
+                    for b in range(L):
+                        v[n + j, b] = U[t, j]
+                for b in range(L):
+                    v[n + mu, b] = kb[b] * abs(z[0, b]) * z[2, b]
+                    v[n + mu + 1, b] = kb[b] * abs(z[1, b]) * z[3, b]
+                rec = t >= n_warm and n_batch > 0
+                if store or rec:
+                    y[:, :] = 0.0
+                    for i in range(p):
+                        for j in range(nm):
+                            for b in range(L):
+                                y[i, b] += Cb[i, j, b] * v[j, b]
+                    if store:
+                        for b in range(L):
+                            if alive[b] > 0.0:
+                                for i in range(p):
+                                    ys[base + b, t, i] = y[i, b]
+                    if rec:
+                        for i in range(p):
+                            for b in range(L):
+                                acc[i, b] += alive[b] * (y[i, b] * y[i, b])
+                        for q in range(npair):
+                            for b in range(L):
+                                acc[p + q, b] += alive[b] * (y[pa[q], b] * y[pb[q], b])
+                xn[:, :] = 0.0
+                for i in range(n):
+                    for j in range(nm):
+                        for b in range(L):
+                            xn[i, b] += Mb[i, j, b] * v[j, b]
+                for b in range(L):
+                    bad[b] = 0.0
+                for i in range(n):
+                    for b in range(L):
+                        bad[b] = bad[b] if abs(xn[i, b]) < _DIVERGED else 1.0
+                live = 0
+                for b in range(L):
+                    if bad[b] > 0.0 and alive[b] > 0.0:
+                        alive[b] = 0.0
+                        ok[base + b] = False
+                        if rec:                      # the partial batch, as the one-design kernel leaves it
+                            bt = (t - n_warm) // batch_len
+                            for i in range(p + npair):
+                                mom[base + b, bt, i] = acc[i, b] / batch_len
+                    if alive[b] > 0.0:
+                        live += 1
+                for i in range(n):
+                    for b in range(L):
+                        v[i, b] = xn[i, b] if alive[b] > 0.0 else 0.0
+                if rec and (t - n_warm + 1) % batch_len == 0:      # a batch is complete
+                    bt = (t - n_warm) // batch_len
+                    for b in range(L):
+                        if alive[b] > 0.0:
+                            for i in range(p + npair):
+                                mom[base + b, bt, i] = acc[i, b] / batch_len
+                    acc[:, :] = 0.0
+                if live == 0:
+                    break
 except ImportError:  # pragma: no cover
-    _kernel = _kernel_py
+    numba = None
+
+
+def _lanes(A: np.ndarray, nb: int) -> np.ndarray:
+    """``(P, r, c)`` -> ``(nb, r, c, LANES)``: designs on the last axis, zero-padded to whole blocks."""
+    P = A.shape[0]
+    out = np.zeros((nb * LANES,) + A.shape[1:])
+    out[:P] = A
+    return np.ascontiguousarray(out.reshape((nb, LANES) + A.shape[1:]).transpose(0, 2, 3, 1))
+
+
+def _kernel(Phi, Gam, Cy, Dy, Cn, kappa, U, n_warm, n_batch, batch_len, pa, pb, store, threads=None):
+    """The simulation of :func:`_kernel_py` (same arguments and results), compiled and batched.
+
+    The designs are simulated :data:`LANES` at a time (one block: the lanes of
+    every inner loop; a padded lane has zero matrices), the blocks on the
+    worker threads of :func:`railopt.fast.evaluator.pool` (``threads``, default
+    ``RAILOPT_THREADS``).  Every design sees the operations of the one-design
+    kernel in the same order, so the results are the same to the last bit.
+    """
+    if numba is None:  # pragma: no cover
+        return _kernel_py(Phi, Gam, Cy, Dy, Cn, kappa, U, n_warm, n_batch, batch_len, pa, pb, store)
+    from ..fast.evaluator import THREADS, pool
+    P, n = Phi.shape[0], Phi.shape[1]
+    p, npair = Cy.shape[1], len(pa)
+    nsteps = n_warm + n_batch * batch_len
+    nb = -(-P // LANES)
+    M = _lanes(np.concatenate([Phi, Gam], axis=2), nb)
+    Cyd = _lanes(np.concatenate([Cy, Dy], axis=2), nb)
+    Cnl = _lanes(Cn, nb)
+    kap = np.zeros(nb * LANES)
+    kap[:P] = kappa
+    kap = np.ascontiguousarray(kap.reshape(nb, LANES))
+    mom = np.zeros((P, max(n_batch, 1), p + npair))
+    ys = np.zeros((P, nsteps if store else 1, p))
+    ok = np.ones(P, dtype=np.bool_)
+    U = np.ascontiguousarray(U, dtype=float)
+    args = (M, Cyd, Cnl, kap, U, int(n_warm), int(n_batch), int(batch_len), pa, pb, bool(store), mom, ys, ok)
+    threads = min(THREADS if threads is None else int(threads), nb)
+    if threads <= 1:
+        _kernel_lanes(*args, 0, nb)
+    else:
+        edges = np.linspace(0, nb, threads + 1).round().astype(int)
+        for f in [pool().submit(_kernel_lanes, *args, int(a), int(b)) for a, b in zip(edges[:-1], edges[1:]) if b > a]:
+            f.result()
+    return mom, ys, ok
 
 
 def simulate_inputs(sys: SSBatch, U: np.ndarray, dt: float, outputs: list[str], kappa: np.ndarray | None = None,
