@@ -68,11 +68,14 @@ OPTIMIZER_KEY_DOCS = {
             "confirms it with --dask study",
     "checkpoint": "write a checkpoint every generation (true/false, default true)",
     "penalty": "penalise designs worse in J1sup than the passive optimum of the layout (default true)",
-    "refine": "criterion refinement budget {pop, gens, polish, starts}: DE population and generations, SLSQP "
-              "iterations and starts (gens 0: off)",
+    "refine": "criterion refinement budget {pop, gens, polish, starts, trust}: DE population and generations, "
+              "SLSQP iterations and starts (gens 0: off); trust 1: every SLSQP run in a trust box around its "
+              "start (default 0: a free first run and a free polish besides)",
 }
 #: ``optimizer.refine`` keys and their least values
-REFINE_KEYS = {"pop": 8, "gens": 0, "polish": 0, "starts": 1}
+REFINE_KEYS = {"pop": 8, "gens": 0, "polish": 0, "starts": 1, "trust": 0}
+#: ``optimizer.refine`` keys that are flags (0 or 1), recorded only when the study file sets them
+REFINE_FLAGS = ("trust",)
 OPTIMIZER_KEYS = tuple(OPTIMIZER_KEY_DOCS)
 ALGORITHMS = ("ga", "nsga2")
 
@@ -596,6 +599,13 @@ def parse_optimizer(file, raw: dict, nobj: int, pop: int = 40, gens: int = 30) -
     rraw = mapping(file, "optimizer.refine", raw.get("refine"))
     unknown(file, "optimizer.refine", rraw, tuple(REFINE_KEYS))
     for key, least in REFINE_KEYS.items():
+        if key in REFINE_FLAGS:
+            if key in rraw:
+                v = rraw[key]
+                if isinstance(v, bool) or v not in (0, 1):
+                    raise StudyError(file, f"optimizer.refine.{key}", f"expected 0 or 1, got {v!r}")
+                refine[key] = int(v)
+            continue
         v = rraw.get(key, refine[key])
         if isinstance(v, bool) or not isinstance(v, int) or v < least:
             raise StudyError(file, f"optimizer.refine.{key}", f"expected a whole number >= {least}, got {v!r}")

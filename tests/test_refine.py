@@ -92,6 +92,27 @@ def test_batcher_hands_an_evaluator_error_to_every_waiting_client_and_lets_them_
     assert b.evaluate(np.ones((3, 1)))["f"].tolist() == [1.0, 1.0, 1.0] and b.calls == 1
 
 
+def test_trust_polish_walks_box_by_box_from_a_far_start_to_1e6():
+    # the quadratic above, polished from the far corner with every SLSQP run confined to a box of half-width
+    # 0.1 (normalised): the optimum lies ~0.6 away, so it is reached only by restarting run after run
+    ev = lambda Z: _table({"f": (Z[:, 0] - 2) ** 2 + (Z[:, 1] - 1) ** 2 + 0.1 * Z[:, 2] ** 2,
+                           "h": Z[:, 0] + Z[:, 1]})
+    r = refine(ev, np.full(3, -3.0), np.full(3, 3.0), "f", Bound("h", "max", 2.0), Z0=np.array([[-2.9, -2.9, 2.9]]),
+               budget=RefineBudget(pop=8, gens=1, ftol=1e-14, starts=1, trust=True), seed=2)
+    np.testing.assert_allclose(r.z, [1.5, 0.5, 0.0], atol=1e-6)
+    assert len(r.stages["polish_values"]) == 1                  # one (boxed) polish per start, no free one
+
+
+@pytest.mark.parametrize("value", [2, -1, True, "yes"])
+def test_refine_trust_flag_is_0_or_1(value):
+    with pytest.raises(StudyError) as e:
+        parse_study(_raw(optimizer={"algorithm": "nsga2", "pop": 8, "gens": 2, "refine": {"trust": value}}), "x.yaml")
+    assert e.value.key == "optimizer.refine.trust" and "0 or 1" in str(e.value)
+    st = parse_study(_raw(optimizer={"algorithm": "nsga2", "pop": 8, "gens": 2, "refine": {"trust": 1}}), "x.yaml")
+    assert st.optimizer.refine["trust"] == 1
+    assert "trust" not in parse_study(_raw(), "x.yaml").optimizer.refine        # unset: not recorded
+
+
 def test_unreachable_target_is_not_met_with_the_reason():
     ev = lambda Z: _table({"f": Z[:, 0] ** 2, "h": 1.0 + Z[:, 0] ** 2})
     r = refine(ev, np.array([-1.0]), np.array([1.0]), "f", Bound("h", "max", 0.5, "h <= 0.5"),

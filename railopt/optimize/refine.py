@@ -35,7 +35,11 @@ Two stages, both batched (one evaluator call per population or stencil):
    first run, which is free (its jump is kept only if it improves); it
    restarts from the best iterate while that improves, and stops when the best iterate (objective + 100 x worst
    violation) stalls for six iterations; the polish starts from the best
-   DE designs of distinct basins (:attr:`RefineBudget.starts`);
+   DE designs of distinct basins (:attr:`RefineBudget.starts`).  With
+   :attr:`RefineBudget.trust` the first run is boxed too, the boxed runs
+   restart from the end of the last one while it improves (box after box),
+   and there is no free polish: for objectives whose free first step lands
+   among diverging designs (the simulated nonlinear laws);
 3. **landing**: if the polished design violates the held bound, a batched
    bisection on the segment to the best feasible design of stage 1 returns
    the feasible design closest to the bound (held index within
@@ -92,6 +96,9 @@ class RefineBudget:
     starts: int = 2
     #: half-width of the box (normalised coordinates) each SLSQP restart may move in (a trust region)
     box: float = 0.1
+    #: every SLSQP run in the trust box, the first too, and no free polish (False: a free first run and a
+    #: free polish from each start besides the boxed one)
+    trust: bool = False
 
 
 @dataclass
@@ -380,7 +387,7 @@ def _polish(evaluate: Evaluate, xl, xu, objective: str, bounds: Sequence[Bound],
     x, left, last = x0, budget.polish_iter, np.inf
     for r in range(8):                     # restarts with a fresh quasi-Newton matrix
         track["stall"], track["run"], track["run_x"] = 0, np.inf, None
-        half = 1.0 if (r == 0 or not boxed) else budget.box
+        half = 1.0 if ((r == 0 and not budget.trust) or not boxed) else budget.box
         box = list(zip(np.maximum(0.0, x[:k] - half), np.minimum(1.0, x[:k] + half))) + ([(None, None)] if epi else [])
         res = minimize(fun, x, jac=jac, method="SLSQP", bounds=box,
                        constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
@@ -397,7 +404,10 @@ def _polish(evaluate: Evaluate, xl, xu, objective: str, bounds: Sequence[Bound],
                 break
             last, x = track["imerit"], track["ibest"]
             continue
-        if left <= 0 or track["run_x"] is None or not track["run"] < last - budget.ftol * max(abs(last), 1e-12):
+        improved = track["run"] < last - budget.ftol * max(abs(last), 1e-12)
+        if budget.trust and not np.isfinite(last):     # the first run: any finite end improves on nothing
+            improved = bool(np.isfinite(track["run"]))
+        if left <= 0 or track["run_x"] is None or not improved:
             break
         last, x = track["run"], res.x      # boxed: on from the last iterate, in a box around it
     x = track["best"]
@@ -520,8 +530,9 @@ def refine(evaluate: Evaluate, xl: np.ndarray, xu: np.ndarray, objective: str, h
     if budget.polish_iter > 0:
         polished = []
         starts = _starts(Zp, table, objective, allb, xl, xu, budget.starts)
+        modes = (True,) if budget.trust else (False, True)
         tasks = [partial(_polish_landed, xl=xl, xu=xu, objective=objective, bounds=allb, z0=z, budget=budget,
-                         boxed=b) for z in starts for b in (False, True)]
+                         boxed=m) for z in starts for m in modes]
         for z_pol, t, used in side_by_side(evaluate, tasks):
             counter["evaluations"] += used["evaluations"]
             counter["calls"] += used["calls"]
@@ -657,7 +668,7 @@ def _criterion_job(study, crit, front: pd.DataFrame, penalty_J1sup: float | None
     xl, xu = encode(study, lo[None, :])[0], encode(study, hi[None, :])[0]
     b = study.optimizer.refine
     budget = RefineBudget(pop=int(b["pop"]), gens=int(b["gens"]), polish_iter=int(b["polish"]),
-                          starts=int(b.get("starts", 2)))
+                          starts=int(b.get("starts", 2)), trust=bool(b.get("trust", 0)))
     Z0 = encode(study, front[params].to_numpy(float)) if len(front) and all(p in front for p in params) else None
     if extra is not None and len(extra):
         Ze = encode(study, np.atleast_2d(extra))
