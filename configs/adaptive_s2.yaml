@@ -17,5 +17,5 @@ free:
   strategy.K_l: {min: 1.0e3, max: 2.0e5, scale: log}
   strategy.kappa: {min: 1.0e4, max: 1.0e8, scale: log}
 objectives: [J1sup, J3, J2]
-optimizer: {algorithm: nsga2, pop: 24, gens: 10, refine: {pop: 12, gens: 3, polish: 0, starts: 1}}
+optimizer: {algorithm: nsga2, pop: 24, gens: 10, refine: {pop: 24, gens: 12, polish: 100, starts: 2}}
 seed: 1
