@@ -39,6 +39,12 @@ they are estimated here by simulation:
   acceleration of :func:`railopt.track.gradient_accel` on a grid refined to
   about ``DT_TARGET``; with kappa = 0 it reproduces :mod:`.gradient` exactly.
 
+* **Kernel**: one compiled loop over the steps simulates :data:`LANES`
+  designs side by side (the design index is the innermost, contiguous axis),
+  the blocks of a population on the worker threads (``RAILOPT_THREADS``);
+  each design sees the operations of the one-design loop in the same order,
+  so the numbers do not depend on the blocking or the threads.
+
 An unstable linear part, or a simulation that diverges, is an infeasible
 design (stable False, NaN indices), never a crash.
 """
