@@ -17,5 +17,7 @@ free:
   strategy.K_l: {min: 1.0e3, max: 2.0e5, scale: log}
   strategy.kappa: {min: 1.0e4, max: 1.0e8, scale: log}
 objectives: [J1sup, J3, J2]
+# Refinement: DE 24 x 12 from the front, then the SLSQP polish from two starts in distinct basins (the layout
+# parameters give several local optima; DE 12 x 3 with one start landed in different ones per seed).
 optimizer: {algorithm: nsga2, pop: 24, gens: 10, refine: {pop: 24, gens: 12, polish: 100, starts: 2}}
 seed: 1
