@@ -69,8 +69,9 @@ METHODS = ("covariance", "reference", "fast", "frequency")
 #: smallest population for which ``covariance`` uses the compiled route (it is as exact as the reference
 #: route, to ~1e-10, and faster from one design on)
 FAST_MIN_POP = 1
-#: designs per thread task in :func:`evaluate` (building and evaluating overlap across threads)
-CHUNK = 128
+#: designs per thread task in :func:`evaluate` for a large population (memory bound; below 2 x CHUNK one
+#: build and the kernels' own threads are faster: 5500 against 3900 designs/s at 303 designs)
+CHUNK = 2048
 #: cumulative wall time and designs spent in :func:`evaluate` (read by ``make bench``)
 EVAL_STATS = {"calls": 0, "designs": 0, "seconds": 0.0}
 
@@ -261,8 +262,9 @@ def evaluate(values: Mapping[str, np.ndarray], config: Config, method: str = "co
     -----
     With the compiled route a large population is cut into chunks of
     :data:`CHUNK` designs that are built and evaluated on the worker threads
-    (numpy and the kernels release the GIL), so that building the closed loops
-    runs in parallel too.
+    (numpy and the kernels release the GIL), which bounds the memory of one
+    build; a smaller population is built once and its kernels run on the
+    worker threads.
     """
     t0 = time.perf_counter()
     P = max([np.size(v) for v in values.values()] or [1])
