@@ -54,23 +54,13 @@ sys.path.insert(0, str(ROOT))
 from railopt import evaluator  # noqa: E402
 from railopt.analysis import indices  # noqa: E402
 from railopt.analysis.gradient import refine_peak  # noqa: E402
-from railopt.study import load_study  # noqa: E402
+from railopt.study import load_study, random_designs  # noqa: E402
 from railopt.system import build  # noqa: E402
 from railopt.track import gradient_accel, noise_intensity  # noqa: E402
 from railopt.vehicle import delays  # noqa: E402
 
 STUDIES = [("modal_s4", "passive_s4"), ("local_cf_s2", "passive_s2")]
 COLUMNS = [c for c in indices.INDEX_COLUMNS if c != "stable"]
-
-
-def random_designs(study, count: int, seed: int) -> np.ndarray:
-    """Designs drawn uniformly (log-uniformly for log parameters) inside the study bounds."""
-    rng = np.random.default_rng(seed)
-    u = rng.random((count, len(study.free)))
-    X = np.empty_like(u)
-    for k, f in enumerate(study.free):
-        X[:, k] = np.exp(np.log(f.lo) + u[:, k] * np.log(f.hi / f.lo)) if f.log else f.lo + u[:, k] * (f.hi - f.lo)
-    return X
 
 
 # ---------------------------------------------------------------------------------------------

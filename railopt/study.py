@@ -29,6 +29,7 @@ import warnings
 from pathlib import Path
 from typing import Any, Mapping
 
+import numpy as np
 import yaml
 
 from . import envelope as _envelope
@@ -52,7 +53,7 @@ from .vocabulary import CONSTRAINT_COLUMNS, OBJECTIVES
 
 __all__ = ["Study", "StudyError", "StudyWarning", "FreeParam", "Optimizer", "load_study", "parse_study", "apply_sets",
            "OBJECTIVES", "VEHICLE_DIR", "CONFIG_DIR", "with_overrides", "parse_constraints", "parse_reference",
-           "CONSTRAINT_COLUMNS", "REFERENCE_KEYS", "DASK_FROM_STUDY", "REFERENCE_SUFFIXES"]
+           "CONSTRAINT_COLUMNS", "REFERENCE_KEYS", "DASK_FROM_STUDY", "REFERENCE_SUFFIXES", "random_designs"]
 
 TRACK_KEYS = {"Omega": "m", "V": "m/s", "eps": "s", "gradient": None, "spectrum": None, "level": None,
               "class": None, "file": None, "order": None, "units": None,
@@ -416,3 +417,14 @@ def load_study(path: str | Path, sets: list[str] | None = None) -> Study:
     path = Path(path)
     data = _read_yaml(path)
     return parse_study(apply_sets(data, sets or [], path), path)
+
+
+def random_designs(study: Study, count: int, seed: int) -> np.ndarray:
+    """``count`` designs drawn uniformly (log-uniformly for a log-scaled parameter) inside the bounds of
+    ``study``'s free parameters, ``(count, k)`` in physical units (for benchmarks and route checks)."""
+    rng = np.random.default_rng(seed)
+    u = rng.random((count, len(study.free)))
+    X = np.empty_like(u)
+    for k, f in enumerate(study.free):
+        X[:, k] = np.exp(np.log(f.lo) + u[:, k] * np.log(f.hi / f.lo)) if f.log else f.lo + u[:, k] * (f.hi - f.lo)
+    return X

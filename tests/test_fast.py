@@ -25,7 +25,7 @@ from railopt.fast.expm import expm, solve
 from railopt.fast.lapack import from_f, schur_f, to_f, trevc_f, trsyl_f
 from railopt.fast.symmetry import find_mirror, mirror_residual, mirror_residual_compiled
 from railopt.linear import SSBatch
-from railopt.study import load_study, parse_study
+from railopt.study import load_study, parse_study, random_designs
 from railopt.system import build
 from railopt.track import Track
 from railopt.vehicle import delays
@@ -36,15 +36,6 @@ TOL = 1e-10
 #: the mean powers J4 and P_s are cross covariances E[F z'], sums of terms of both signs: relative to
 #: their own size they keep about one digit less than the variances
 CROSS = {"J4_W": 1e-9, "Ps_W": 1e-9}
-
-
-def random_designs(study, count, seed):
-    rng = np.random.default_rng(seed)
-    u = rng.random((count, len(study.free)))
-    X = np.empty_like(u)
-    for k, f in enumerate(study.free):
-        X[:, k] = np.exp(np.log(f.lo) + u[:, k] * np.log(f.hi / f.lo)) if f.log else f.lo + u[:, k] * (f.hi - f.lo)
-    return X
 
 
 def max_rel(a: pd.DataFrame, b: pd.DataFrame) -> float:

@@ -885,16 +885,10 @@ def refine_peak_1d(ay):
     return max(peak, top)
 
 
-@njit(cache=True, nogil=True)
-def _half_bound(P, S, g, Wm, pair, modal, z, n, work, term):
-    """``term[o]``: bound of ``|c_o^T e|`` now and at every later sample, ``e = x - S v`` (``z = [x; v]``).
-
-    Modal (:func:`_modal_data`): ``sum_j w_oj a_j + err_o max_j a_j`` with
-    ``eta = V^-1 e`` (``P`` holds ``V^-1``); Lyapunov: ``sqrt(g_o e^T P e)``.
-    """
+@njit(cache=True, nogil=True, inline="always")
+def _deviation_map(T, S, z, n, e, out):
+    """``e = x - S v`` (``z = [x; v]``) and ``out = T e``."""
     m = S.shape[1]
-    e = work[:n]
-    u = work[n:2 * n]
     for i in range(n):
         acc = z[i]
         for c in range(m):
@@ -903,8 +897,20 @@ def _half_bound(P, S, g, Wm, pair, modal, z, n, work, term):
     for i in range(n):
         acc = 0.0
         for j in range(n):
-            acc += P[i, j] * e[j]
-        u[i] = acc
+            acc += T[i, j] * e[j]
+        out[i] = acc
+
+
+@njit(cache=True, nogil=True)
+def _half_bound(P, S, g, Wm, pair, modal, z, n, work, term):
+    """``term[o]``: bound of ``|c_o^T e|`` now and at every later sample, ``e = x - S v`` (``z = [x; v]``).
+
+    Modal (:func:`_modal_data`): ``sum_j w_oj a_j + err_o max_j a_j`` with
+    ``eta = V^-1 e`` (``P`` holds ``V^-1``); Lyapunov: ``sqrt(g_o e^T P e)``.
+    """
+    e = work[:n]
+    u = work[n:2 * n]
+    _deviation_map(P, S, z, n, e, u)
     if modal > 0:
         top = 0.0
         for j in range(n):
@@ -941,16 +947,7 @@ def _steady(M, z, n, o):
 def _modal_start(Vi, S, M, z, n, eta, yss, work):
     """``eta = V^-1 (x - S v)`` and ``yss += M v`` of one half at the start of the free response."""
     m = S.shape[1]
-    for i in range(n):
-        acc = z[i]
-        for c in range(m):
-            acc -= S[i, c] * z[n + c]
-        work[i] = acc
-    for i in range(n):
-        acc = 0.0
-        for j in range(n):
-            acc += Vi[i, j] * work[j]
-        eta[i] = acc
+    _deviation_map(Vi, S, z, n, work, eta)
     for o in range(yss.shape[0]):
         acc = 0.0
         for c in range(m):
