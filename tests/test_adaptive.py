@@ -114,14 +114,20 @@ def test_control_variate_agrees_with_the_plain_estimate():
         assert cv[col] == pytest.approx(plain[col], rel=0.1)
 
 
+def _random_loop(rng, A, mu, p):
+    """A random batch with state matrices ``A``: ``mu`` track inputs and two nonlinear-force inputs, the four
+    outputs the nonlinear law reads (no feedthrough) and ``p`` more."""
+    P, n = A.shape[:2]
+    return SSBatch(A, rng.normal(size=(P, n, mu + 2)), rng.normal(size=(P, 4 + p, n)),
+                   np.concatenate([np.zeros((P, 4, mu + 2)), rng.normal(size=(P, p, mu + 2))], axis=1),
+                   tuple(f"x{i}" for i in range(n)), ("a", "b", "c", "d", "Fnl1", "Fnl2"),
+                   ("vel_L", "vel_T", "zD1", "zD2") + tuple(f"y{i}" for i in range(p)))
+
+
 def test_compiled_kernel_equals_reference_kernel():
     rng = np.random.default_rng(0)
     P, n, mu, p = 3, 6, 4, 5
-    A = rng.normal(size=(P, n, n)) - 4 * np.eye(n)
-    sys = SSBatch(A, rng.normal(size=(P, n, mu + 2)), rng.normal(size=(P, 4 + p, n)),
-                  np.concatenate([np.zeros((P, 4, mu + 2)), rng.normal(size=(P, p, mu + 2))], axis=1),
-                  tuple(f"x{i}" for i in range(n)), ("a", "b", "c", "d", "Fnl1", "Fnl2"),
-                  ("vel_L", "vel_T", "zD1", "zD2") + tuple(f"y{i}" for i in range(p)))
+    sys = _random_loop(rng, rng.normal(size=(P, n, n)) - 4 * np.eye(n), mu, p)
     U = rng.normal(size=(400, mu))
     outs = [f"y{i}" for i in range(p)]
     args = dict(kappa=np.array([0.0, 0.3, 1.0]), n_warm=40, n_batch=4, pairs=[("y0", "y1"), ("y2", "y4")])
@@ -144,10 +150,7 @@ def test_lane_kernel_is_the_one_design_kernel_to_the_last_bit(store, n_batch):
     P, n, mu, p = timesim.LANES + 3, 5, 4, 4
     A = rng.normal(size=(P, n, n)) - 4 * np.eye(n)
     A[2] += 8 * np.eye(n)                                      # unstable: diverges inside a block
-    sys = SSBatch(A, rng.normal(size=(P, n, mu + 2)), rng.normal(size=(P, 4 + p, n)),
-                  np.concatenate([np.zeros((P, 4, mu + 2)), rng.normal(size=(P, p, mu + 2))], axis=1),
-                  tuple(f"x{i}" for i in range(n)), ("a", "b", "c", "d", "Fnl1", "Fnl2"),
-                  ("vel_L", "vel_T", "zD1", "zD2") + tuple(f"y{i}" for i in range(p)))
+    sys = _random_loop(rng, A, mu, p)
     U = rng.normal(size=(600, mu))
     outs = [f"y{i}" for i in range(p)]
     args = dict(kappa=rng.random(P), n_warm=40 if n_batch else 0, n_batch=n_batch, pairs=[("y0", "y1")], store=store)
