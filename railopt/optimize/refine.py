@@ -710,24 +710,18 @@ def _study_evaluate(study, evaluate: Evaluate | None) -> Evaluate:
     return lambda Z: phys(decode(study, Z))
 
 
-def refine_study_criterion(study, crit, front: pd.DataFrame, penalty_J1sup: float | None, seed: int,
-                           evaluate: Evaluate | None = None, extra: np.ndarray | None = None) -> tuple[dict, dict]:
-    """Refine one criterion of ``study`` from its front; returns (criteria row values, run.json entry).
-
-    ``crit``: a :class:`.criteria.Criterion` (held ``crit.column <= crit.target``, ``crit.minimise``
-    minimised); the study's constraints and the Section 6.1 penalty (``penalty_J1sup``) are bounds too.
-    ``evaluate``: physical parameters -> index table (default the guarded batched evaluator);
-    ``extra``: more initial designs (physical), e.g. the criterion's front pick.
-    """
-    return refine_study_criteria(study, [crit], front, penalty_J1sup, seed, evaluate, [extra])[0]
-
-
 def refine_study_criteria(study, crits: Sequence, front: pd.DataFrame, penalty_J1sup: float | None, seed: int,
                           evaluate: Evaluate | None = None, extras: Sequence[np.ndarray | None] | None = None,
                           ) -> list[tuple[dict, dict]]:
-    """:func:`refine_study_criterion` of several criteria, solved side by side (:func:`refine_many`: their
-    evaluator calls joined); each result is the one its criterion gets alone.  ``time_s`` of each entry is
-    the wall time of the joint refinement."""
+    """Refine criteria of ``study`` from its front, side by side (:func:`refine_many`: their evaluator calls
+    joined); returns per criterion (criteria row values, run.json entry), the one it gets alone.
+
+    ``crits``: :class:`.criteria.Criterion` objects (held ``c.column <= c.target``, ``c.minimise``
+    minimised); the study's constraints and the Section 6.1 penalty (``penalty_J1sup``) are bounds too.
+    ``evaluate``: physical parameters -> index table (default the guarded batched evaluator);
+    ``extras``: per criterion more initial designs (physical), e.g. its front pick.  ``time_s`` of each
+    entry is the wall time of the joint refinement.
+    """
     import time as _time
     extras = list(extras) if extras is not None else [None] * len(crits)
     jobs = [_criterion_job(study, c, front, penalty_J1sup, seed, e) for c, e in zip(crits, extras)]
