@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 import numpy as np
+from numba import njit
 
 __all__ = ["SSBatch", "append", "connect", "static_gain", "rename"]
 
@@ -286,14 +287,11 @@ def _pattern(shape, flat) -> _Pattern:
     return pat
 
 
-def _leaf(M: np.ndarray, P: int):
-    """``(values (P, nnz), pattern)`` of a batched array, non-zero in any design (NaN counts as non-zero)."""
+def _leaf(M: np.ndarray):
+    """``(values (rows, nnz), pattern)`` of a batched array, non-zero in any design (NaN counts as non-zero)."""
     flat = M.reshape(M.shape[0], -1)
     nz = np.flatnonzero(np.any(flat != 0, axis=0))
-    vals = flat[:, nz]
-    if vals.shape[0] != P:
-        vals = np.broadcast_to(vals, (P, nz.size))
-    return vals, _pattern(M.shape[1:], nz)
+    return flat[:, nz], _pattern(M.shape[1:], nz)
 
 
 def _const(M: np.ndarray):
@@ -317,16 +315,8 @@ def _sum_plan(targets: np.ndarray):
     return order, starts, t[starts]
 
 
-def _reduce(vals: np.ndarray, order, starts) -> np.ndarray:
-    if vals.shape[1] == 0:
-        return np.zeros((vals.shape[0], 0))
-    return np.add.reduceat(vals[:, order], starts, axis=1)
-
-
-def _matmul(a, b):
-    """Batched product of two sparse operands ``(values, pattern)``."""
-    (va, pa), (vb, pb) = a, b
-
+def _matmul_plan(pa: _Pattern, pb: _Pattern):
+    """Terms of a product of two sparse operands: ``(ia, ib, starts, pattern)`` (cached per pattern pair)."""
     def make():
         n = pa.shape[0]
         m = pb.shape[1]
@@ -342,46 +332,24 @@ def _matmul(a, b):
         ia, ib, tgt = (np.asarray(x, dtype=np.int64) for x in (ia, ib, tgt))
         order, starts, flat = _sum_plan(tgt)
         return ia[order], ib[order], starts, _pattern((n, m), flat)
-
-    ia, ib, starts, pat = _plan(("mm", pa, pb), make)
-    prod = va[:, ia] * vb[:, ib]
-    return (np.add.reduceat(prod, starts, axis=1) if starts.size else np.zeros((prod.shape[0], 0))), pat
+    return _plan(("mm", pa, pb), make)
 
 
-def _add(a, b):
-    """Sum of two sparse operands of one shape."""
-    (va, pa), (vb, pb) = a, b
-
+def _add_plan(pa: _Pattern, pb: _Pattern):
+    """Terms of a sum of two sparse operands of one shape: ``(order, starts, pattern)``."""
     def make():
-        tgt = np.concatenate([pa.flat, pb.flat])
-        order, starts, flat = _sum_plan(tgt)
+        order, starts, flat = _sum_plan(np.concatenate([pa.flat, pb.flat]))
         return order, starts, _pattern(pa.shape, flat)
-
-    order, starts, pat = _plan(("add", pa, pb), make)
-    P = max(va.shape[0], vb.shape[0])
-    vals = np.concatenate([np.broadcast_to(va, (P, va.shape[1])), np.broadcast_to(vb, (P, vb.shape[1]))], axis=1)
-    return _reduce(vals, order, starts), pat
+    return _plan(("add", pa, pb), make)
 
 
-def _dense(a, P: int) -> np.ndarray:
-    vals, pat = a
-    out = np.zeros((P,) + pat.shape)
-    out.reshape(P, -1)[:, pat.flat] = vals
-    return out
-
-
-def _blockdiag(leaves, offsets, shape):
-    """Block-diagonal union of block matrices given as sparse leaves at ``offsets`` (row, col)."""
-    pats = tuple(p for _, p in leaves)
-
+def _blockdiag_pattern(pats, offsets, shape) -> _Pattern:
+    """Pattern of the block-diagonal union of block matrices at ``offsets`` (row, col)."""
     def make():
         flat = np.concatenate([(p.rows + r0) * shape[1] + (p.cols + c0) for p, (r0, c0) in zip(pats, offsets)]
                               + [np.zeros(0, dtype=np.int64)])
         return _pattern(shape, flat)
-
-    pat = _plan(("diag", pats, tuple(offsets), shape), make)
-    vals = np.concatenate([v for v, _ in leaves], axis=1) if leaves else np.zeros((1, 0))
-    return vals, pat
+    return _plan(("diag", tuple(pats), tuple(offsets), shape), make)
 
 
 def _nilpotent_order(M_pattern: _Pattern, ny: int) -> int | None:
@@ -399,7 +367,7 @@ def _nilpotent_order(M_pattern: _Pattern, ny: int) -> int | None:
 
 
 def _wiring(blocks, connections, inputs, outputs):
-    """Constant matrices ``K``, ``E``, ``S`` of :func:`connect` and the exposed input names (cached)."""
+    """Key and constant matrices ``K``, ``E``, ``S`` of :func:`connect` and the exposed input names (cached)."""
     def frozen(spec):
         items = []
         for dest, srcs in spec.items():
@@ -427,40 +395,179 @@ def _wiring(blocks, connections, inputs, outputs):
         S = np.zeros((len(outputs), ny))
         for i, name in enumerate(outputs):
             S[i, _index(all_out, name, "block output")] = 1.0
-        return _const(K), _const(E), _const(S), tuple(ext)
+        return key, _const(K), _const(E), _const(S), tuple(ext)
 
     return _plan(key, make)
 
 
+class _Tape:
+    """The arithmetic of one sparse :func:`connect` structure as a list of sums of products.
+
+    Every number of the computation has a slot in a work vector ``w`` (slot 0
+    holds 1.0): the leaves (non-zeros of the blocks' matrices, in
+    :func:`_connect_sparse` order), the constants ``K``, ``E``, ``S`` and each
+    intermediate result.  A result slot is ``sum_q w[t1[q]] * w[t2[q]]`` over
+    its terms ``q`` (a sum's terms multiply by slot 0), in the order of the
+    reductions of the plans above, so the compiled run (:func:`_run_tape`)
+    repeats exactly the operations of the plans, design by design.
+    """
+
+    def __init__(self):
+        self.width = 1
+        self.t1: list[np.ndarray] = []
+        self.t2: list[np.ndarray] = []
+        self.counts: list[np.ndarray] = []
+        self.slots: list[np.ndarray] = []
+
+    def alloc(self, nnz: int) -> int:
+        off = self.width
+        self.width += nnz
+        return off
+
+    def _emit(self, t1, t2, starts, nterms) -> int:
+        off = self.alloc(starts.size)
+        self.t1.append(np.asarray(t1, dtype=np.int64))
+        self.t2.append(np.asarray(t2, dtype=np.int64))
+        self.counts.append(np.diff(np.r_[starts, nterms]).astype(np.int64))
+        self.slots.append(off + np.arange(starts.size, dtype=np.int64))
+        return off
+
+    def matmul(self, a, b):
+        (oa, pa), (ob, pb) = a, b
+        ia, ib, starts, pat = _matmul_plan(pa, pb)
+        return self._emit(oa + ia, ob + ib, starts, ia.size), pat
+
+    def add(self, a, b):
+        (oa, pa), (ob, pb) = a, b
+        order, starts, pat = _add_plan(pa, pb)
+        na = pa.flat.size
+        src = np.concatenate([oa + np.arange(na), ob + np.arange(pb.flat.size)])[order]
+        return self._emit(src, np.zeros_like(src), starts, src.size), pat
+
+    def arrays(self):
+        cat = lambda xs: np.concatenate(xs) if xs else np.zeros(0, dtype=np.int64)
+        return cat(self.t1), cat(self.t2), np.r_[0, np.cumsum(cat(self.counts))].astype(np.int64), cat(self.slots)
+
+
+def _tape_plan(key, leaf_pats, shapes, ny, K, E, S):
+    """The tape of one structure: slots of the leaves and constants, the terms, and the output slots."""
+    def make():
+        tape = _Tape()
+        leaf_off = [tape.alloc(p.flat.size) for p in leaf_pats]
+        kslot = [(tape.alloc(c[1].flat.size), c[1]) for c in (K, E, S)]
+        (ok_, pk), (oe, pe), (os_, ps) = kslot
+        nb = len(shapes[0][0])
+        mats = []
+        for i in range(4):                           # A, B, C, D: the block-diagonal unions (consecutive slots)
+            pats = leaf_pats[i * nb:(i + 1) * nb]
+            offsets, shape = shapes[i]
+            mats.append((leaf_off[i * nb] if nb else tape.alloc(0), _blockdiag_pattern(pats, offsets, shape)))
+        A, B, C, D = mats
+        M = tape.matmul(D, (ok_, pk))
+        r = _nilpotent_order(M[1], ny)
+        if r is None:
+            return None
+        DE = tape.matmul(D, (oe, pe))
+        LC, LDE = C, DE                              # L X = X + M L X, exact after r - 1 steps
+        for _ in range(r - 1):
+            LC = tape.add(C, tape.matmul(M, LC))
+            LDE = tape.add(DE, tape.matmul(M, LDE))
+        BK = tape.matmul(B, (ok_, pk))
+        outs = [tape.add(A, tape.matmul(BK, LC)), tape.add(tape.matmul(B, (oe, pe)), tape.matmul(BK, LDE)),
+                tape.matmul((os_, ps), LC), tape.matmul((os_, ps), LDE)]
+        t1, t2, seg, slots = tape.arrays()
+        consts = np.zeros(tape.width)
+        consts[0] = 1.0
+        for (off, pat), (vals, _) in zip(kslot, (K, E, S)):
+            consts[off:off + pat.flat.size] = vals[0]
+        return (tape.width, np.asarray(leaf_off, dtype=np.int64), consts, t1, t2, seg, slots,
+                [(off + np.arange(p.flat.size, dtype=np.int64), p) for off, p in outs])
+    return _plan(("tape", key, tuple(leaf_pats)), make)
+
+
 def _connect_sparse(blocks, connections, inputs, outputs) -> SSBatch | None:
-    """:func:`connect` on the structural non-zeros of the whole population (None: algebraic loop)."""
+    """:func:`connect` on the structural non-zeros of the whole population (None: algebraic loop).
+
+    The structure (patterns of the blocks, wiring) gives a cached :class:`_Tape`;
+    each call gathers the non-zeros of the blocks and runs the tape compiled,
+    design by design (:func:`_run_tape`).
+    """
     P = max(b.size for b in blocks)
     if any(b.size not in (1, P) for b in blocks):
         raise ValueError(f"cannot broadcast a batch of {[b.size for b in blocks]} systems to {P}")
-    K, E, S, ext = _wiring(blocks, connections, inputs, outputs)
+    key, K, E, S, ext = _wiring(blocks, connections, inputs, outputs)
     n = [b.nstates for b in blocks]
     m = [len(b.inputs) for b in blocks]
     p = [len(b.outputs) for b in blocks]
     on, om, op = np.cumsum([0] + n), np.cumsum([0] + m), np.cumsum([0] + p)
     N, NU, NY = int(on[-1]), int(om[-1]), int(op[-1])
-    A = _blockdiag([_leaf(b.A, P) for b in blocks], [(on[i], on[i]) for i in range(len(blocks))], (N, N))
-    B = _blockdiag([_leaf(b.B, P) for b in blocks], [(on[i], om[i]) for i in range(len(blocks))], (N, NU))
-    C = _blockdiag([_leaf(b.C, P) for b in blocks], [(op[i], on[i]) for i in range(len(blocks))], (NY, N))
-    D = _blockdiag([_leaf(b.D, P) for b in blocks], [(op[i], om[i]) for i in range(len(blocks))], (NY, NU))
-    M = _matmul(D, K)
-    r = _nilpotent_order(M[1], NY)
-    if r is None:
+    nb = len(blocks)
+    shapes = (([(on[i], on[i]) for i in range(nb)], (N, N)), ([(on[i], om[i]) for i in range(nb)], (N, NU)),
+              ([(op[i], on[i]) for i in range(nb)], (NY, N)), ([(op[i], om[i]) for i in range(nb)], (NY, NU)))
+    leaves = [_leaf(getattr(b, X)) for X in "ABCD" for b in blocks]
+    tape = _tape_plan(key, [pt for _, pt in leaves], shapes, NY, K, E, S)
+    if tape is None:
         return None
-    DE = _matmul(D, E)
-    LC, LDE = C, DE                                   # L X = X + M L X, exact after r - 1 steps
-    for _ in range(r - 1):
-        LC = _add(C, _matmul(M, LC))
-        LDE = _add(DE, _matmul(M, LDE))
-    BK = _matmul(B, K)
-    A_cl = _add(A, _matmul(BK, LC))
-    B_cl = _add(_matmul(B, E), _matmul(BK, LDE))
+    width, leaf_off, consts, t1, t2, seg, slots, outs = tape
+    many = [v.shape[0] == P and P > 1 for v, _ in leaves]
+    vp = [v for (v, _), k in zip(leaves, many) if k]
+    leaf_p = np.ascontiguousarray(np.concatenate(vp, axis=1) if vp else np.zeros((P, 0)))
+    pos_p = np.concatenate([leaf_off[i] + np.arange(v.shape[1]) for i, ((v, _), k) in enumerate(zip(leaves, many))
+                            if k] + [np.zeros(0, dtype=np.int64)])
+    consts = consts.copy()
+    for i, ((v, _), k) in enumerate(zip(leaves, many)):
+        if not k:
+            consts[leaf_off[i]:leaf_off[i] + v.shape[1]] = v[0]
+    dense = [np.zeros((P, int(np.prod(pat.shape)))) for _, pat in outs]
+    _run_tape(leaf_p, pos_p.astype(np.int64), consts, t1, t2, seg, slots,
+              dense[0], outs[0][1].flat, outs[0][0], dense[1], outs[1][1].flat, outs[1][0],
+              dense[2], outs[2][1].flat, outs[2][0], dense[3], outs[3][1].flat, outs[3][0])
     names = (sum((b.states for b in blocks), ()), tuple(ext), tuple(outputs))
-    return SSBatch(_dense(A_cl, P), _dense(B_cl, P), _dense(_matmul(S, LC), P), _dense(_matmul(S, LDE), P), *names)
+    return SSBatch(*(d.reshape((P,) + pat.shape) for d, (_, pat) in zip(dense, outs)), *names)
+
+
+#: designs run together by :func:`_run_tape` (the inner, vectorised dimension of its work array)
+TAPE_BLOCK = 64
+
+
+@njit(cache=True, nogil=True)
+def _run_tape(leaf_p, pos_p, consts, t1, t2, seg, slots, A, fa, sa, B, fb, sb, C, fc, sc, D, fd, sd):
+    """Run a :class:`_Tape` for every design: ``w`` from the constants and the design's leaves, then each slot
+    ``w[slots[v]] = sum_{q in seg v} w[t1[q]] w[t2[q]]``, then the outputs scattered (flat indices ``f*``
+    of the dense matrices, from slots ``s*``).  Blocks of :data:`TAPE_BLOCK` designs share each operation
+    (the design is the inner dimension of ``w``); each design's sums run in the order of its terms."""
+    P = A.shape[0]
+    nb = TAPE_BLOCK
+    W = consts.shape[0]
+    w = np.empty((W, nb))
+    for k in range(W):
+        for b in range(nb):
+            w[k, b] = consts[k]
+    for d0 in range(0, P, nb):
+        m = min(nb, P - d0)
+        for j in range(pos_p.shape[0]):
+            r = pos_p[j]
+            for b in range(m):
+                w[r, b] = leaf_p[d0 + b, j]
+        for v in range(slots.shape[0]):
+            r = slots[v]
+            q0, q1 = seg[v], seg[v + 1]
+            if q1 == q0:
+                for b in range(m):
+                    w[r, b] = 0.0
+                continue
+            i1, i2 = t1[q0], t2[q0]
+            for b in range(m):
+                w[r, b] = w[i1, b] * w[i2, b]
+            for q in range(q0 + 1, q1):
+                i1, i2 = t1[q], t2[q]
+                for b in range(m):
+                    w[r, b] += w[i1, b] * w[i2, b]
+        for X, f, sl in ((A, fa, sa), (B, fb, sb), (C, fc, sc), (D, fd, sd)):
+            for j in range(f.shape[0]):
+                r, c = sl[j], f[j]
+                for b in range(m):
+                    X[d0 + b, c] = w[r, b]
 
 
 def rename(sys: SSBatch, states=None, inputs=None, outputs=None) -> SSBatch:

@@ -42,3 +42,50 @@ def test_ill_posed_loop_raises():
                               [], ["u"], ["y"])
     with pytest.raises(ValueError, match="ill-posed"):
         connect([one], {"u": {"y": 1.0}}, [], ["y"])
+
+
+def _dense_connect(blocks, K, E, sel):
+    """The closed loop of one design by the dense formulas of :func:`connect` (an inversion, no plan)."""
+    s = append(*blocks)
+    L = np.linalg.inv(np.eye(K.shape[1]) - s.D[0] @ K)
+    return (s.A[0] + s.B[0] @ K @ L @ s.C[0], s.B[0] @ (E + K @ L @ s.D[0] @ E), (L @ s.C[0])[sel],
+            (L @ s.D[0] @ E)[sel])
+
+
+def test_population_connect_equals_the_dense_formulas_design_by_design():
+    """A population of 150 (more than one block of the compiled tape, not a multiple of it), one block shared
+    by all designs, a chain of feedthroughs three deep (L = I + M + M^2), a zero pattern that differs between
+    designs and a NaN in one design: every design equals the dense formulas; the NaN stays in its design."""
+    from railopt.linear import TAPE_BLOCK
+    rng = np.random.default_rng(11)
+    P = 2 * TAPE_BLOCK + 22
+
+    def batch(n, m, p, prefix, inputs, outputs, size):
+        A = rng.normal(size=(size, n, n)) - 3 * n * np.eye(n)
+        B, C, D = rng.normal(size=(size, n, m)), rng.normal(size=(size, p, n)), rng.normal(size=(size, p, m))
+        return SSBatch(A, B, C, D, tuple(f"{prefix}{i}" for i in range(n)), tuple(inputs), tuple(outputs))
+
+    g1 = batch(3, 2, 2, "a", ["u1", "e"], ["y1", "y2"], P)
+    g2 = batch(2, 1, 1, "b", ["v"], ["z"], 1)                      # shared by the population
+    g3 = batch(2, 1, 1, "c", ["w"], ["q"], P)
+    g1.B[::3, 1, 0] = 0.0                                          # zero in some designs only
+    g3.D[:] = 0.0                                                  # no loop back: nilpotent
+    g1.A[5, 0, 1] = np.nan
+    conn = {"v": {"y1": 0.5, "y2": -1.0}, "w": {"z": 1.0}, "e": {"q": -0.3}}
+    outs = ["y1", "z", "q"]
+    ours = connect([g1, g2, g3], conn, {"r": {"u1": 1.0}, "s": {"e": 2.0}}, outs)
+    ins, ys = g1.inputs + g2.inputs + g3.inputs, g1.outputs + g2.outputs + g3.outputs
+    K = np.zeros((4, 4))
+    for dest, srcs in conn.items():
+        for src, gain in srcs.items():
+            K[ins.index(dest), ys.index(src)] = gain
+    E = np.zeros((4, 2))
+    E[ins.index("u1"), 0], E[ins.index("e"), 1] = 1.0, 2.0
+    sel = [ys.index(o) for o in outs]
+    for d in range(P):
+        if d == 5:
+            continue
+        ref = _dense_connect([g1.take([d]), g2, g3.take([d])], K, E, sel)
+        for got, want in zip((ours.A[d], ours.B[d], ours.C[d], ours.D[d]), ref):
+            np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+    assert np.isnan(ours.A[5]).any() and np.isfinite(ours.A[np.arange(P) != 5]).all()
