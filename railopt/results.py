@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-__all__ = ["atomic_write", "write_text", "write_csv", "write_json", "write_yaml", "save_checkpoint",
+__all__ = ["atomic_write", "write_text", "write_csv", "write_json", "write_yaml", "save_checkpoint", "checkpoint_bytes",
            "load_checkpoint", "json_safe", "CHECKPOINT", "CheckpointError", "csv_bytes", "checkpoint_digest", "yaml_bytes",
            "MAX_CHECKPOINT_BYTES"]
 
@@ -122,14 +122,20 @@ def checkpoint_digest(arrays: Mapping[str, np.ndarray], meta_json: str) -> str:
     return h.hexdigest()
 
 
-def save_checkpoint(path: str | Path, arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> Path:
-    """Compact checkpoint: named numeric arrays, a JSON ``meta`` record and their SHA-256, in one ``.npz``."""
+def checkpoint_bytes(arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> bytes:
+    """The bytes :func:`save_checkpoint` writes: named numeric arrays, a JSON ``meta`` record and their
+    SHA-256, in one ``.npz``."""
     import io
     arrays = {k: np.asarray(v) for k, v in arrays.items()}
     meta_json = json.dumps(json_safe(meta), sort_keys=True)
     buf = io.BytesIO()
     np.savez(buf, __meta__=np.array(meta_json), __sha256__=np.array(checkpoint_digest(arrays, meta_json)), **arrays)
-    return atomic_write(path, buf.getvalue())
+    return buf.getvalue()
+
+
+def save_checkpoint(path: str | Path, arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> Path:
+    """Compact checkpoint (:func:`checkpoint_bytes`), written atomically."""
+    return atomic_write(path, checkpoint_bytes(arrays, meta))
 
 
 def load_checkpoint(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:

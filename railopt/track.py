@@ -148,11 +148,31 @@ def _common_step(values: np.ndarray, smallest: float) -> float | None:
     return None
 
 
+_ACCEL: dict = {}
+
+
 def gradient_accel(track: Track, tau: np.ndarray) -> tuple[float, np.ndarray]:
-    """Track vertical acceleration at the four wheelsets on the simulation grid, shape ``(N, 4)``."""
+    """Track vertical acceleration at the four wheelsets on the simulation grid, shape ``(N, 4)``.
+
+    Kept per track and delays (the same for every generation of a study); the
+    array is read-only.
+    """
+    tau = np.asarray(tau, dtype=float)
+    try:
+        key = (track, tau.tobytes())
+        hit = _ACCEL.get(key)
+    except TypeError:                  # an unhashable spectrum: no cache
+        key, hit = None, None
+    if hit is not None:
+        return hit
     dt, on, off = gradient_grid(track, tau)
     N = int(np.ceil(track.t_end / dt)) + 1
     a = np.zeros((N, 4))
     for j in range(4):
         a[on[j]:off[j], j] = track.grad_accel
+    a.flags.writeable = False
+    if key is not None:
+        if len(_ACCEL) > 64:
+            _ACCEL.clear()
+        _ACCEL[key] = (dt, a)
     return dt, a

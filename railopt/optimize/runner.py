@@ -10,7 +10,11 @@ Checkpoint and resume: after every generation a callback records compact
 arrays — the surviving population's X, F, G, CV and its per-individual
 survival data (rank, crowding) — with the algorithm's random generator state,
 generation and evaluation counters in ``<out>/checkpoint.npz`` (never pymoo's
-``save_history``, which deep-copies the algorithm each generation).
+``save_history``, which deep-copies the algorithm each generation).  The
+file is serialised in the callback and written (temporary file, fsync,
+rename) on a background thread while the next generation runs; each write
+waits for the one before, and the run waits for the last before it ends,
+stops or is killed by the test hook.
 ``resume=True`` rebuilds the algorithm from it, so an interrupted run continues
 to exactly the result of an uninterrupted one with the same seed.  A study
 whose settings differ from the checkpoint's (other than the number of
@@ -39,7 +43,9 @@ import math
 import os
 import platform
 import signal
+import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -230,6 +236,19 @@ def restore(algorithm, arrays: dict[str, np.ndarray], meta: dict) -> None:
 
 # ----------------------------------------------------------------------------- callback
 
+_WRITER: ThreadPoolExecutor | None = None
+_WRITER_PID = 0
+
+
+def _writer() -> ThreadPoolExecutor:
+    """One background thread for the checkpoint writes (again in a forked child process)."""
+    global _WRITER, _WRITER_PID
+    if _WRITER is None or _WRITER_PID != os.getpid():
+        _WRITER = ThreadPoolExecutor(max_workers=1, thread_name_prefix="railopt-checkpoint")
+        _WRITER_PID = os.getpid()
+    return _WRITER
+
+
 class Recorder(Callback):
     """After each generation: a compact history row, the checkpoint, the progress line."""
 
@@ -243,6 +262,7 @@ class Recorder(Callback):
             from ..progress import progress_for
             self.progress = progress_for(study.optimizer.gens, len(history))
         self.t0 = time.perf_counter()
+        self._pending = None
         kill = os.environ.get(KILL_AFTER_ENV)
         self.kill_after = int(kill) if kill and kill.isdigit() else None
 
@@ -267,17 +287,31 @@ class Recorder(Callback):
                     "rng": algorithm.random_state.bit_generator.state, "run_id": self.folder.run_id}
             hist = {f"hist_{k}": np.array([h[k] for h in self.history], dtype=float) for k in row}
             self.folder.mark_written()
-            try:
-                rs.save_checkpoint(self.folder.checkpoint, {**arrays, **hist}, meta)
-            except OSError as exc:
-                raise StudyError(self.study.path, "--out", str(rundir_oserror(self.folder.out, exc,
-                                                                               "write the checkpoint"))) from None
+            data = rs.checkpoint_bytes({**arrays, **hist}, meta)
+            self.flush()
+            self._pending = _writer().submit(rs.atomic_write, self.folder.checkpoint, data)
+            if g >= self.study.optimizer.gens:      # the last one before the progress line and the results
+                self.flush()
         if self.progress:
             self.progress.update(g, row, self.problem.columns)
         if self.kill_after is not None and g >= self.kill_after:
+            self.flush()
             os.kill(os.getpid(), signal.SIGKILL)
         if self.stop_after is not None and g >= self.stop_after and g < self.study.optimizer.gens:
+            self.flush()
             raise Interrupted(g)
+
+    def flush(self) -> None:
+        """Wait for the checkpoint being written (the write and its fsync run beside the next generation);
+        a failed write is a :class:`StudyError` on ``--out``."""
+        pending, self._pending = self._pending, None
+        if pending is None:
+            return
+        try:
+            pending.result()
+        except OSError as exc:
+            raise StudyError(self.study.path, "--out", str(rundir_oserror(self.folder.out, exc,
+                                                                           "write the checkpoint"))) from None
 
 
 def _history_from_arrays(arrays: dict[str, np.ndarray]) -> list[dict]:
@@ -593,8 +627,15 @@ def run_study(study: Study, *, resume: bool = False, force: bool = False, progre
             restore(algorithm, state[0], state[1])
             problem.n_evaluated = int(state[1]["n_eval"])
         try:
-            while algorithm.has_next():
-                algorithm.next()
+            try:
+                while algorithm.has_next():
+                    algorithm.next()
+            finally:
+                if sys.exc_info()[0] is None:
+                    recorder.flush()
+                else:                               # the error in flight wins; the last write still completes
+                    with contextlib.suppress(StudyError):
+                        recorder.flush()
         except Interrupted:
             if recorder.progress:
                 recorder.progress.close()
