@@ -172,9 +172,15 @@ def _single(values: Mapping[str, np.ndarray], key: str) -> float:
     return float(v[0])
 
 
+def _same(a: np.ndarray) -> bool:
+    """Every entry equal to the first, to ``np.allclose``'s tolerance."""
+    a = np.asarray(a, dtype=float).ravel()
+    return bool(np.abs(a - a[0]).max() <= 1e-8 + 1e-5 * abs(a[0]))
+
+
 def _tau(cl: ClosedLoop) -> np.ndarray:
     v = cl.values
-    if not (np.allclose(v["l_v"], v["l_v"][0]) and np.allclose(v["l_b"], v["l_b"][0])):
+    if not (_same(v["l_v"]) and _same(v["l_b"])):
         raise ValueError("the wheelbase and bogie spacing must be the same for a whole population")
     return delays(float(v["l_v"][0]), float(v["l_b"][0]), cl.config.track.V)
 

@@ -52,11 +52,20 @@ class ClosedLoop:
     config: Config
 
 
+_TREES: dict = {}
+
+
 def secondary_network(config: Config):
-    """Tree of the whole passive secondary at one bogie: airspring ∥ layout."""
-    air = parse_network(AIRSPRINGS[config.airspring])
-    net = config.layout_network
-    return air if not net else Parallel((air, parse_network(net)))
+    """Tree of the whole passive secondary at one bogie: airspring ∥ layout (parsed once per text)."""
+    key = (AIRSPRINGS[config.airspring], config.layout_network)
+    tree = _TREES.get(key)
+    if tree is None:
+        air = parse_network(key[0])
+        tree = air if not key[1] else Parallel((air, parse_network(key[1])))
+        if len(_TREES) > 256:
+            _TREES.clear()
+        _TREES[key] = tree
+    return tree
 
 
 def _population(values: Mapping[str, np.ndarray]) -> int:
