@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 RAILOPT := $(BIN)/railopt
 
-.PHONY: install test test-slow run search sweep sweep-quick baselines ci-fronts bench report clean
+.PHONY: install test test-slow run search sweep sweep-quick baselines ci-fronts bench profile report clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV) || $(PY) -m virtualenv $(VENV)
@@ -55,6 +55,10 @@ ci-fronts: install
 bench: install
 	$(BIN)/python benchmarks/bench_evaluator.py
 	$(BIN)/python benchmarks/bench_scenarios.py
+
+## make profile: where an evaluation and a run spend their time (stages of the compiled kernel, pymoo, files)
+profile: install
+	$(BIN)/python benchmarks/profile_stages.py
 
 ## make report: figures for every study in results/ and results/index.html
 report: install
