@@ -265,24 +265,47 @@ def _small_solve(K, r, k):
     return True
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _solve2(a00, a01, a10, a11, r0, r1):
+    """``[[a00, a01], [a10, a11]]^-1 [r0, r1]`` by elimination with partial pivoting; ``ok`` False if singular."""
+    if abs(a10) > abs(a00):
+        a00, a01, a10, a11 = a10, a11, a00, a01
+        r0, r1 = r1, r0
+    if a00 == 0.0:
+        return 0.0, 0.0, False
+    f = a10 / a00
+    d = a11 - f * a01
+    if d == 0.0:
+        return 0.0, 0.0, False
+    x1 = (r1 - f * r0) / d
+    x0 = (r0 - a01 * x1) / a00
+    return x0, x1, np.isfinite(x0) and np.isfinite(x1)
+
+
 @njit(cache=True, nogil=True)
 def _sylvester(T1, T2, Qp):
     """``X'`` with ``T1 X' + X' T2^T + Q' = 0`` for quasi-triangular ``T1``, ``T2`` (Schur coordinates).
 
     Bartels–Stewart back substitution by block rows of ``T1`` (from the last):
-    the row panel's right-hand side is updated by one product with the rows
-    already solved, then the blocks of the row are solved from the last column
-    block on, each a 1, 2 or 4 unknown system (2 x 2 diagonal blocks of the
-    real Schur forms).  Returns ``(X', info)``, info 1 where a small system is
-    singular (eigenvalues of ``T1`` and ``-T2`` meet).
+    the row panel's right-hand side ``R`` is updated by one product with the
+    rows already solved, then the blocks of the row are solved from the last
+    column block on, each a 1, 2 or 4 unknown system (2 x 2 diagonal blocks
+    of the real Schur forms), and each solved block is removed from the
+    columns of ``R`` still to come (``R[:, :j0] -= X[I, J] T2[:j0, J]^T``,
+    along rows of ``T2^T``).  The 2-unknown systems are eliminated in closed
+    form with partial pivoting, the 4-unknown ones (Kronecker form of
+    ``T1_II X + X T2_JJ^T``) by :func:`_small_solve`.  Returns ``(X', info)``,
+    info 1 where a small system is singular (eigenvalues of ``T1`` and
+    ``-T2`` meet).
     """
     n1 = T1.shape[0]
     n2 = T2.shape[0]
-    X = np.empty((n1, n2))
+    X = np.zeros((n1, n2))
     if n1 == 0 or n2 == 0:
-        return np.zeros((n1, n2)), 0
+        return X, 0
     b1 = _blocks(T1)
     b2 = _blocks(T2)
+    T2T = np.ascontiguousarray(T2.T)
     K = np.empty((4, 4))
     r = np.empty(4)
     R = np.empty((2, n2))
@@ -291,41 +314,77 @@ def _sylvester(T1, T2, Qp):
         i0 = b1[i_end - 1]
         si = i_end - i0
         for a in range(si):                       # R = -Q[I, :] - T1[I, I_end:] X[I_end:, :]
+            Ra = R[a]
+            Qa = Qp[i0 + a]
             for j in range(n2):
-                R[a, j] = -Qp[i0 + a, j]
+                Ra[j] = -Qa[j]
             for k in range(i_end, n1):
                 t = T1[i0 + a, k]
                 if t != 0.0:
+                    Xk = X[k]
                     for j in range(n2):
-                        R[a, j] -= t * X[k, j]
+                        Ra[j] -= t * Xk[j]
         j_end = n2
         while j_end > 0:
             j0 = b2[j_end - 1]
             sj = j_end - j0
-            # unknowns x[a, b] -> index a * sj + b
-            for a in range(si):
-                for bb in range(sj):
-                    acc = R[a, j0 + bb]
-                    for l in range(j_end, n2):           # - X[I, l] T2[J, l]
-                        acc -= X[i0 + a, l] * T2[j0 + bb, l]
-                    r[a * sj + bb] = acc
             if si == 1 and sj == 1:
                 den = T1[i0, i0] + T2[j0, j0]
                 if den == 0.0:
                     return X, 1
-                X[i0, j0] = r[0] / den
-            else:
-                for a in range(si):
-                    for bb in range(sj):
-                        for c in range(si):
-                            for d in range(sj):
-                                K[a * sj + bb, c * sj + d] = ((T1[i0 + a, i0 + c] if d == bb else 0.0)
-                                                              + (T2[j0 + bb, j0 + d] if c == a else 0.0))
-                if not _small_solve(K, r, si * sj):
+                X[i0, j0] = R[0, j0] / den
+            elif sj == 1:                         # (T1_II + t I) x = r
+                t = T2[j0, j0]
+                x0, x1, ok = _solve2(T1[i0, i0] + t, T1[i0, i0 + 1], T1[i0 + 1, i0], T1[i0 + 1, i0 + 1] + t,
+                                     R[0, j0], R[1, j0])
+                if not ok:
                     return X, 1
-                for a in range(si):
-                    for bb in range(sj):
-                        X[i0 + a, j0 + bb] = r[a * sj + bb]
+                X[i0, j0] = x0
+                X[i0 + 1, j0] = x1
+            elif si == 1:                         # x (T2_JJ^T + t I) = r, i.e. (T2_JJ + t I) x^T = r^T
+                t = T1[i0, i0]
+                x0, x1, ok = _solve2(T2[j0, j0] + t, T2[j0, j0 + 1], T2[j0 + 1, j0], T2[j0 + 1, j0 + 1] + t,
+                                     R[0, j0], R[0, j0 + 1])
+                if not ok:
+                    return X, 1
+                X[i0, j0] = x0
+                X[i0, j0 + 1] = x1
+            else:                                 # unknowns x[a, b] -> index 2 a + b
+                a00, a01, a10, a11 = T1[i0, i0], T1[i0, i0 + 1], T1[i0 + 1, i0], T1[i0 + 1, i0 + 1]
+                c00, c01, c10, c11 = T2[j0, j0], T2[j0, j0 + 1], T2[j0 + 1, j0], T2[j0 + 1, j0 + 1]
+                K[0, 0] = a00 + c00
+                K[0, 1] = c01
+                K[0, 2] = a01
+                K[0, 3] = 0.0
+                K[1, 0] = c10
+                K[1, 1] = a00 + c11
+                K[1, 2] = 0.0
+                K[1, 3] = a01
+                K[2, 0] = a10
+                K[2, 1] = 0.0
+                K[2, 2] = a11 + c00
+                K[2, 3] = c01
+                K[3, 0] = 0.0
+                K[3, 1] = a10
+                K[3, 2] = c10
+                K[3, 3] = a11 + c11
+                r[0] = R[0, j0]
+                r[1] = R[0, j0 + 1]
+                r[2] = R[1, j0]
+                r[3] = R[1, j0 + 1]
+                if not _small_solve(K, r, 4):
+                    return X, 1
+                X[i0, j0] = r[0]
+                X[i0, j0 + 1] = r[1]
+                X[i0 + 1, j0] = r[2]
+                X[i0 + 1, j0 + 1] = r[3]
+            for a in range(si):                   # R[a, :j0] -= X[I, J] T2[:j0, J]^T
+                Ra = R[a]
+                for bb in range(sj):
+                    x = X[i0 + a, j0 + bb]
+                    Tb = T2T[j0 + bb]
+                    for j in range(j0):
+                        Ra[j] -= x * Tb[j]
             j_end = j0
         i_end = i0
     return X, 0
