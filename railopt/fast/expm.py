@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["expm", "solve"]
+__all__ = ["expm", "solve", "qsolve"]
 
 _THETA = np.array([1.495585217958292e-2, 2.539398330063230e-1, 9.504178996162932e-1,
                    2.097847961257068e0, 5.371920351148152e0])
@@ -139,8 +139,11 @@ def _pade13(A, lo):
 
 
 @njit(cache=True, nogil=True)
-def _qsolve(A, B, lo):
-    """``A^-1 B`` for ``A`` and ``B`` with the block structure ``lo`` of :func:`_starts` (so has the result).
+def _qsolve(A, B, lo, structured):
+    """``A^-1 B`` for ``A`` with the block structure ``lo`` of :func:`_starts`.
+
+    ``structured``: ``B`` has that structure too (so has the result), and the
+    zero blocks of its rows are skipped; otherwise ``B`` is dense.
 
     Block back substitution from the last row: a 1 x 1 block is a division,
     a 2 x 2 block is eliminated with partial pivoting.  This is what Gaussian
@@ -160,11 +163,11 @@ def _qsolve(A, B, lo):
             for k in range(i + 1, n):
                 f = A[r, k]
                 if f != 0.0:
-                    for j in range(lo[k], m):
+                    for j in range(lo[k] if structured else 0, m):
                         X[r, j] -= f * X[k, j]
         if i0 == i:
             inv = 1.0 / A[i, i]
-            for j in range(i0, m):
+            for j in range(i0 if structured else 0, m):
                 X[i, j] *= inv
         else:
             a00, a01, a10, a11 = A[i0, i0], A[i0, i], A[i, i0], A[i, i]
@@ -174,7 +177,7 @@ def _qsolve(A, B, lo):
                 r0, r1 = i, i0
             f = a10 / a00
             d = a11 - f * a01
-            for j in range(i0, m):
+            for j in range(i0 if structured else 0, m):
                 x0 = X[r0, j]
                 x1 = (X[r1, j] - f * x0) / d
                 X[i0, j] = (x0 - a01 * x1) / a00
@@ -250,7 +253,17 @@ def expm(A):
         if nrm > _THETA[4]:
             s = max(0, int(math.ceil(math.log2(nrm / _THETA[4]))))
         U, V = _pade13(A * (0.5 ** s), lo)
-    R = _qsolve(V - U, V + U, lo)
+    R = _qsolve(V - U, V + U, lo, True)
     for _ in range(s):
         R = _mm(R, R)
     return R
+
+
+@njit(cache=True, nogil=True)
+def qsolve(A, B, structured):
+    """``A^-1 B`` exploiting a quasi-upper-triangular ``A`` (:func:`_qsolve`; dense ``A``: :func:`solve`).
+
+    ``structured``: ``B`` is quasi-upper-triangular with the same diagonal
+    blocks as ``A`` (for instance the identity).
+    """
+    return _qsolve(A, B, _starts(A), structured)

@@ -45,7 +45,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .expm import expm, solve
+from .expm import expm, qsolve, solve
 from .lapack import from_f, schur_f, to_f, trevc_f, trsyl_f
 
 __all__ = ["phase_stochastic", "phase_gradient", "refine_peak_1d"]
@@ -437,7 +437,7 @@ def _modal_data(T, Cx, Vi, Wm, pair, Vm, D, dt):
     if info != 0:
         return 0, err
     V = from_f(vf)
-    Vi[:, :] = solve(V, np.eye(n))
+    Vi[:, :] = qsolve(V, np.eye(n), True)             # V is quasi-triangular like T
     cond = _norm1(V) * _norm1(Vi)
     if not (cond <= MODAL_COND):
         return 0, err
@@ -514,7 +514,7 @@ def _decay_data(T, Bs, Cg, modal, P, Wm, pair, Vm, D, dt):
             for c in range(m):
                 M[o, c] = Cg[o, c]
         return S, M, g, 0
-    S = -solve(T, Bs)
+    S = -qsolve(T, Bs, False)
     Cx = np.ascontiguousarray(Cg[:, :n])
     M = _mm(Cx, S) + Cg[:, n:]
     if modal:
@@ -581,39 +581,32 @@ def _split_exp(E, n, m):
     return F, Phi, Gam
 
 
-@njit(cache=True, nogil=True, fastmath=True)
-def _chains(FT, V, kmax, out, ksteps, lead):
-    """Propagate the columns ``V[i]`` by ``F`` together (independent chains), storing ``F^s b_i`` at the delays.
+@njit(cache=True, nogil=True)
+def _power_apply(Fp, lo, steps, v, w):
+    """``v <- F^steps v`` in place, with ``Fp[p] = F^(2^p)`` (one product per set bit; ``w`` scratch).
 
-    ``FT = F^T`` (``F`` quasi-upper triangular: row ``c`` of ``FT`` has no
-    entries beyond column ``c + 1``); chain ``i`` runs ``kmax[i]`` steps and ``out[i,
-    j]`` receives ``F^s b_i`` where ``s = ksteps[j] - ksteps[lead[i]]``.
+    The powers of the quasi-triangular ``F`` keep its block structure ``lo``
+    (:func:`_blocks`): row ``r`` starts at column ``lo[r]``.
     """
-    nf = FT.shape[0]
-    nc = V.shape[0]
-    W = np.empty_like(V)
-    top = 0
-    for i in range(nc):
-        top = max(top, kmax[i])
-    for s in range(1, top + 1):
-        for i in range(nc):
-            if s > kmax[i]:
-                continue
+    nf = v.shape[0]
+    p = 0
+    x, y = v, w
+    swaps = 0
+    while steps > 0:
+        if steps & 1:
+            M = Fp[p]
             for r in range(nf):
-                W[i, r] = 0.0
-            for c in range(nf):
-                vc = V[i, c]
-                hi = min(c + 2, nf)
-                for r in range(hi):
-                    W[i, r] += FT[c, r] * vc
-        V, W = W, V
-        for i in range(nc):
-            if s > kmax[i]:
-                continue
-            for j in range(lead[i] + 1, 4):
-                if ksteps[j] - ksteps[lead[i]] == s:
-                    for r in range(nf):
-                        out[lead[i], j, r] = V[i, r]
+                acc = 0.0
+                for c in range(lo[r], nf):
+                    acc += M[r, c] * x[c]
+                y[r] = acc
+            x, y = y, x
+            swaps += 1
+        steps >>= 1
+        p += 1
+    if swaps % 2 == 1:
+        for r in range(nf):
+            v[r] = w[r]
 
 
 @njit(cache=True, nogil=True)
@@ -621,28 +614,48 @@ def _delay_vectors(F, Af, bvec, ksteps, tau, integral):
     """``phi[i, j] = e^{A_f (tau_j - tau_i)} b_i`` for ``i < j`` (zeros elsewhere), in Schur coordinates.
 
     ``Af`` is the quasi-triangular Schur factor of the filtered half and ``F =
-    e^{Af dt}`` (zero below the first subdiagonal, which the products skip).
-    ``bvec[:, i]`` is input ``i``'s column ``b_i``; with ``integral`` the delays
-    are ``ksteps * dt`` and ``F`` is applied repeatedly (the three chains
-    together, :func:`_chains`), otherwise one exponential per delay.
+    e^{Af dt}`` (zero below the first subdiagonal).  ``bvec[:, i]`` is input
+    ``i``'s column ``b_i``; with ``integral`` the delays are ``ksteps * dt``
+    and ``e^{A_f s dt} = F^s``: the powers ``F^(2^p)`` by repeated squaring,
+    and each chain ``b_i -> phi[i, i+1] -> phi[i, i+2] ...`` advanced by the
+    step differences (:func:`_power_apply`, a few matrix-vector products per
+    delay instead of one per step); otherwise one exponential per delay.
     """
     nf = F.shape[0]
     phi = np.zeros((4, 4, nf))
     if nf == 0:
         return phi
     if integral:
-        V = np.zeros((3, nf))
-        kmax = np.zeros(3, dtype=np.int64)
-        lead = np.arange(3)
+        top = 0
+        for i in range(4):
+            for j in range(i + 1, 4):
+                top = max(top, ksteps[j] - ksteps[i])
+        nb = 1
+        while (1 << nb) <= top:
+            nb += 1
+        Fp = np.empty((nb, nf, nf))
+        Fp[0] = F
+        for p in range(1, nb):
+            Fp[p] = Fp[p - 1] @ Fp[p - 1]
+        lo = _blocks(Af)
+        v = np.empty(nf)
+        w = np.empty(nf)
         for i in range(3):
             for r in range(nf):
-                V[i, r] = bvec[r, i]
+                v[r] = bvec[r, i]
+            done = 0
             for j in range(i + 1, 4):
-                kmax[i] = max(kmax[i], ksteps[j] - ksteps[i])
-                if ksteps[j] == ksteps[i]:
+                s = ksteps[j] - ksteps[i]
+                if s < 0:                         # no earlier wheelset: the term is absent
+                    continue
+                if s < done:                      # steps not in order: start the chain again
                     for r in range(nf):
-                        phi[i, j, r] = bvec[r, i]
-        _chains(np.ascontiguousarray(F.T), V, kmax, phi, ksteps, lead)
+                        v[r] = bvec[r, i]
+                    done = 0
+                _power_apply(Fp, lo, s - done, v, w)
+                done = s
+                for r in range(nf):
+                    phi[i, j, r] = v[r]
         return phi
     for i in range(3):
         for j in range(i + 1, 4):
@@ -719,10 +732,18 @@ def _mv(M, x, trans):
     r = M.shape[1] if trans else M.shape[0]
     c = M.shape[0] if trans else M.shape[1]
     out = np.zeros(r)
+    if trans:                               # axpy along the rows of M
+        for j in range(c):
+            xj = x[j]
+            Mj = M[j]
+            for i in range(r):
+                out[i] += Mj[i] * xj
+        return out
     for i in range(r):
         acc = 0.0
+        Mi = M[i]
         for j in range(c):
-            acc += (M[j, i] if trans else M[i, j]) * x[j]
+            acc += Mi[j] * x[j]
         out[i] = acc
     return out
 
@@ -858,12 +879,10 @@ def phase_stochastic(A, B, Cs, Cg, run, eidx, ew, oidx, ow, ieidx, iew, ioidx, i
             info[d] = RESIDUAL
             continue
         # Y = C X C^T with X = Uf X' Uf^T: (C Uf) X' (C Uf)^T
-        Cse = _mm(_rows_transform(Csd, n, eidx, ew, ieidx, iew), Ufe)
-        Z = _mm(_mm(Cse, Xee), _t(Cse))
+        Cso = _rows_transform(Csd, n, oidx, ow, ioidx, iow)
         if no + mo > 0:
-            Cso = _mm(_rows_transform(Csd, n, oidx, ow, ioidx, iow), Ufo)
-            W = _mm(_mm(Cse, Xeo), _t(Cso))
-            Z += W + _t(W) + _mm(_mm(Cso, Xoo), _t(Cso))
+            Cso = _mm(Cso, Ufo)
+        Z = _covariance_rows(_mm(_rows_transform(Csd, n, eidx, ew, ieidx, iew), Ufe), Cso, Xee, Xeo, Xoo)
         finite = True
         for v in Z.ravel():
             if not np.isfinite(v):
@@ -883,6 +902,35 @@ def phase_stochastic(A, B, Cs, Cg, run, eidx, ew, oidx, ow, ieidx, iew, ioidx, i
         S_o[d], M_o[d], g_o[d], mod_o[d] = _decay_data(To, Bso, Cgo, modal, P_o[d], W_o[d], pair_o[d], Vm_o[d],
                                                        D_o[d], dt)
         info[d] = OK
+
+
+@njit(cache=True, nogil=True)
+def _covariance_rows(Ce, Co, Xee, Xeo, Xoo):
+    """``C X C^T`` for ``C = [C_e, C_o]`` and the symmetric ``X = [[X_ee, X_eo], [X_eo^T, X_oo]]``.
+
+    Two products with the stacked rows: ``G = C X``, then ``G C^T``.
+    """
+    p = Ce.shape[0]
+    ne = Ce.shape[1]
+    no = Co.shape[1]
+    N = ne + no
+    C = np.empty((p, N))
+    X = np.empty((N, N))
+    for o in range(p):
+        for i in range(ne):
+            C[o, i] = Ce[o, i]
+        for i in range(no):
+            C[o, ne + i] = Co[o, i]
+    for i in range(ne):
+        for j in range(ne):
+            X[i, j] = Xee[i, j]
+        for j in range(no):
+            X[i, ne + j] = Xeo[i, j]
+            X[ne + j, i] = Xeo[i, j]
+    for i in range(no):
+        for j in range(no):
+            X[ne + i, ne + j] = Xoo[i, j]
+    return _mm(_mm(C, X), _t(C))
 
 
 @njit(cache=True, nogil=True)
