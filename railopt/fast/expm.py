@@ -99,8 +99,11 @@ def _pade_low(A, b, lo):
     # even powers up to A^(m-1)
     U0 = np.zeros((n, n))
     V = np.zeros((n, n))
-    P = np.eye(n)
-    for k in range(0, m + 1, 2):
+    for i in range(n):
+        U0[i, i] = b[1]
+        V[i, i] = b[0]
+    P = A2
+    for k in range(2, m + 1, 2):
         bu = b[k + 1]
         bv = b[k]
         for i in range(n):

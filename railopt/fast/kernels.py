@@ -283,6 +283,36 @@ def _solve2(a00, a01, a10, a11, r0, r1):
 
 
 @njit(cache=True, nogil=True)
+def _solve4(K, r):
+    """:func:`_small_solve` for ``k = 4`` (fixed trip counts, which the compiler unrolls)."""
+    for c in range(4):
+        p = c
+        big = abs(K[c, c])
+        for i in range(c + 1, 4):
+            if abs(K[i, c]) > big:
+                big = abs(K[i, c])
+                p = i
+        if big == 0.0 or not np.isfinite(big):
+            return False
+        if p != c:
+            for j in range(4):
+                K[c, j], K[p, j] = K[p, j], K[c, j]
+            r[c], r[p] = r[p], r[c]
+        inv = K[c, c]
+        for i in range(c + 1, 4):
+            f = K[i, c] / inv
+            for j in range(c, 4):
+                K[i, j] -= f * K[c, j]
+            r[i] -= f * r[c]
+    for c in range(3, -1, -1):
+        acc = r[c]
+        for j in range(c + 1, 4):
+            acc -= K[c, j] * r[j]
+        r[c] = acc / K[c, c]
+    return True
+
+
+@njit(cache=True, nogil=True)
 def _sylvester(T1, T2, Qp):
     """``X'`` with ``T1 X' + X' T2^T + Q' = 0`` for quasi-triangular ``T1``, ``T2`` (Schur coordinates).
 
@@ -313,17 +343,20 @@ def _sylvester(T1, T2, Qp):
     while i_end > 0:
         i0 = b1[i_end - 1]
         si = i_end - i0
-        for a in range(si):                       # R = -Q[I, :] - T1[I, I_end:] X[I_end:, :]
-            Ra = R[a]
-            Qa = Qp[i0 + a]
+        R0 = R[0]                                 # R = -Q[I, :] - T1[I, I_end:] X[I_end:, :]
+        R1 = R[1]
+        Q0 = Qp[i0]
+        Q1 = Qp[i_end - 1]
+        for j in range(n2):
+            R0[j] = -Q0[j]
+            R1[j] = -Q1[j]
+        for k in range(i_end, n1):
+            t0 = T1[i0, k]
+            t1 = T1[i_end - 1, k] if si == 2 else 0.0
+            Xk = X[k]
             for j in range(n2):
-                Ra[j] = -Qa[j]
-            for k in range(i_end, n1):
-                t = T1[i0 + a, k]
-                if t != 0.0:
-                    Xk = X[k]
-                    for j in range(n2):
-                        Ra[j] -= t * Xk[j]
+                R0[j] -= t0 * Xk[j]
+                R1[j] -= t1 * Xk[j]
         j_end = n2
         while j_end > 0:
             j0 = b2[j_end - 1]
@@ -372,19 +405,19 @@ def _sylvester(T1, T2, Qp):
                 r[1] = R[0, j0 + 1]
                 r[2] = R[1, j0]
                 r[3] = R[1, j0 + 1]
-                if not _small_solve(K, r, 4):
+                if not _solve4(K, r):
                     return X, 1
                 X[i0, j0] = r[0]
                 X[i0, j0 + 1] = r[1]
                 X[i0 + 1, j0] = r[2]
                 X[i0 + 1, j0 + 1] = r[3]
-            for a in range(si):                   # R[a, :j0] -= X[I, J] T2[:j0, J]^T
-                Ra = R[a]
-                for bb in range(sj):
-                    x = X[i0 + a, j0 + bb]
-                    Tb = T2T[j0 + bb]
-                    for j in range(j0):
-                        Ra[j] -= x * Tb[j]
+            for bb in range(sj):                  # R[:, :j0] -= X[I, J] T2[:j0, J]^T
+                x0 = X[i0, j0 + bb]
+                x1 = X[i_end - 1, j0 + bb] if si == 2 else 0.0
+                Tb = T2T[j0 + bb]
+                for j in range(j0):
+                    R0[j] -= x0 * Tb[j]
+                    R1[j] -= x1 * Tb[j]
             j_end = j0
         i_end = i0
     return X, 0
@@ -727,25 +760,26 @@ def _filtered_a(Ah, Bh, a):
 
 
 @njit(cache=True, nogil=True)
-def _mv(M, x, trans):
-    """``M x`` (``trans``: ``M^T x``)."""
+def _mv_into(M, x, trans, out, add):
+    """``out = M x`` (``trans``: ``M^T x``); ``add``: ``out += ...`` instead."""
     r = M.shape[1] if trans else M.shape[0]
     c = M.shape[0] if trans else M.shape[1]
-    out = np.zeros(r)
+    if not add:
+        for i in range(r):
+            out[i] = 0.0
     if trans:                               # axpy along the rows of M
         for j in range(c):
             xj = x[j]
             Mj = M[j]
             for i in range(r):
                 out[i] += Mj[i] * xj
-        return out
+        return
     for i in range(r):
         acc = 0.0
         Mi = M[i]
         for j in range(c):
             acc += Mi[j] * x[j]
-        out[i] = acc
-    return out
+        out[i] += acc
 
 
 @njit(cache=True, nogil=True)
@@ -773,24 +807,44 @@ def _relative_residual(Afe, Ufe, Xee, Afo, Ufo, Xoo, Xeo, Qee, Qoo, Qeo, probe):
     den = 2.0 * np.sqrt(_sq(Afe) + _sq(Afo)) * np.sqrt(_sq(Xee) + _sq(Xoo) + 2.0 * _sq(Xeo)) \
         + np.sqrt(_sq(Qee) + _sq(Qoo) + 2.0 * _sq(Qeo))
     worst = 0.0
+    buf = np.empty((7, max(ne, no, 1)))
+    ue, we, s1, s2, te = buf[0, :ne], buf[1, :ne], buf[2, :ne], buf[3, :ne], buf[4, :ne]
+    buf_o = np.empty((7, max(no, 1)))
+    uo, wo, t1, t2, to = buf_o[0, :no], buf_o[1, :no], buf_o[2, :no], buf_o[3, :no], buf_o[4, :no]
+    ra, rb = buf[5, :ne], buf[6, :ne]
+    qa, qb = buf_o[5, :no], buf_o[6, :no]
     for k in range(probe.shape[0]):
-        ve = np.ascontiguousarray(probe[k, :ne])
-        vo = np.ascontiguousarray(probe[k, ne:ne + no])
+        ve = probe[k, :ne]
+        vo = probe[k, ne:ne + no]
         # R v = A_f U_f (X' u) + U_f (X' w + Q' u), u = U_f^T v, w = U_f^T A_f^T v (both halves at once)
-        ue = _mv(Ufe, ve, True)
-        we = _mv(Ufe, _mv(Afe, ve, True), True)
-        s1 = _mv(Xee, ue, False)
-        s2 = _mv(Xee, we, False) + _mv(Qee, ue, False)
+        _mv_into(Ufe, ve, True, ue, False)
+        _mv_into(Afe, ve, True, te, False)
+        _mv_into(Ufe, te, True, we, False)
+        _mv_into(Xee, ue, False, s1, False)
+        _mv_into(Xee, we, False, s2, False)
+        _mv_into(Qee, ue, False, s2, True)
         if no > 0:
-            uo = _mv(Ufo, vo, True)
-            wo = _mv(Ufo, _mv(Afo, vo, True), True)
-            s1 += _mv(Xeo, uo, False)
-            s2 += _mv(Xeo, wo, False) + _mv(Qeo, uo, False)
-        num = _sq(_mv(Afe, _mv(Ufe, s1, False), False) + _mv(Ufe, s2, False))
+            _mv_into(Ufo, vo, True, uo, False)
+            _mv_into(Afo, vo, True, to, False)
+            _mv_into(Ufo, to, True, wo, False)
+            _mv_into(Xeo, uo, False, s1, True)
+            _mv_into(Xeo, wo, False, s2, True)
+            _mv_into(Qeo, uo, False, s2, True)
+        _mv_into(Ufe, s1, False, ra, False)
+        _mv_into(Afe, ra, False, rb, False)
+        _mv_into(Ufe, s2, False, rb, True)
+        num = _sq(rb)
         if no > 0:
-            t1 = _mv(Xeo, ue, True) + _mv(Xoo, uo, False)
-            t2 = _mv(Xeo, we, True) + _mv(Xoo, wo, False) + _mv(Qeo, ue, True) + _mv(Qoo, uo, False)
-            num += _sq(_mv(Afo, _mv(Ufo, t1, False), False) + _mv(Ufo, t2, False))
+            _mv_into(Xeo, ue, True, t1, False)
+            _mv_into(Xoo, uo, False, t1, True)
+            _mv_into(Xeo, we, True, t2, False)
+            _mv_into(Xoo, wo, False, t2, True)
+            _mv_into(Qeo, ue, True, t2, True)
+            _mv_into(Qoo, uo, False, t2, True)
+            _mv_into(Ufo, t1, False, qa, False)
+            _mv_into(Afo, qa, False, qb, False)
+            _mv_into(Ufo, t2, False, qb, True)
+            num += _sq(qb)
         rel = np.sqrt(num / (_sq(ve) + _sq(vo))) / den
         if not (rel <= worst):
             worst = rel
