@@ -6,6 +6,8 @@ is the smallest whose bound theta_m covers ||A||_1, otherwise m = 13 with
 A scaled by 2^-s so that ||A / 2^s||_1 <= theta_13; the result is squared s
 times.  Backward error below the unit roundoff for every ||A||, the same
 method (without the later norm-estimate refinements) as ``scipy.linalg.expm``.
+Quasi-upper-triangular matrices (real Schur forms) are solved by block back
+substitution (:func:`_qsolve`, also :func:`qsolve`).
 """
 from __future__ import annotations
 
@@ -49,8 +51,8 @@ def _starts(A):
     subdiagonal is zero and no two consecutive subdiagonal entries are
     non-zero (1 x 1 and 2 x 2 diagonal blocks, as a real Schur form); then
     ``lo[i]`` is the first row of the diagonal block holding row ``i``.  For
-    any other matrix ``lo`` is all zeros, which makes :func:`_qmm` and
-    :func:`_qsolve` the dense product and elimination.
+    any other matrix ``lo`` is all zeros, which makes :func:`_qsolve` the
+    dense elimination.
     """
     n = A.shape[0]
     lo = np.empty(n, dtype=np.int64)
@@ -69,25 +71,6 @@ def _starts(A):
 @njit(cache=True, nogil=True)
 def _mm(A, B):
     return np.ascontiguousarray(A) @ np.ascontiguousarray(B)
-
-
-@njit(cache=True, nogil=True)
-def _qmm(A, B, lo):
-    """``A B`` for ``A``, ``B`` with the block structure ``lo`` of :func:`_starts` (the product has it too).
-
-    Row ``i`` of ``A`` is zero before column ``lo[i]``, row ``k`` of ``B`` before
-    ``lo[k]``, so only those terms are summed (about a sixth of the dense
-    flops for a triangular structure); the inner loop runs along rows.
-    """
-    n = A.shape[0]
-    C = np.zeros((n, B.shape[1]))
-    for i in range(n):
-        for k in range(lo[i], n):
-            a = A[i, k]
-            if a != 0.0:
-                for j in range(lo[k], B.shape[1]):
-                    C[i, j] += a * B[k, j]
-    return C
 
 
 @njit(cache=True, nogil=True)
@@ -234,14 +217,21 @@ def expm(A):
 
     A quasi-upper-triangular ``A`` (a real Schur form, or a block triangular
     matrix built on one) keeps its structure in every power, in the Padé
-    pair and in ``e^A``; the products and the Padé solve then skip the zero
-    blocks (:func:`_starts`, :func:`_qmm`, :func:`_qsolve`): the same
-    arithmetic on the non-zero entries, the same result up to rounding.
+    pair and in ``e^A``; the Padé solve ``(V - U)^-1 (V + U)`` is then a
+    block back substitution (:func:`_starts`, :func:`_qsolve`) instead of a
+    dense elimination, the same arithmetic on the non-zero entries.  The
+    products stay dense (BLAS): at these sizes a loop over the non-zero
+    blocks, a sixth of the flops, was measured slower.
     """
+    return _expm(A, _starts(A))
+
+
+@njit(cache=True, nogil=True)
+def _expm(A, lo):
+    """:func:`expm` for the block structure ``lo`` (:func:`_starts`; all zeros: dense)."""
     n = A.shape[0]
     if n == 0:
         return np.zeros((0, 0))
-    lo = _starts(A)
     nrm = _norm1(A)
     s = 0
     if nrm <= _THETA[0]:
