@@ -614,7 +614,7 @@ def _split_exp(E, n, m):
     return F, Phi, Gam
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
 def _power_apply(Fp, lo, steps, v, w):
     """``v <- F^steps v`` in place, with ``Fp[p] = F^(2^p)`` (one product per set bit; ``w`` scratch).
 
@@ -1010,15 +1010,34 @@ def _step(PhT, GaT, z, acc, out, quiet):
     """``out = [Phi; Cg] z + [Gam; 0] acc`` (one design, one half), column by column.
 
     Axpy form over the (padded) rows, so that the inner loop runs in vector
-    registers without horizontal sums.
+    registers without horizontal sums; four columns per pass over ``out``
+    (fewer loads and stores of it per column).
     """
     W = PhT.shape[1]
-    for r in range(W):
-        out[r] = 0.0
-    for j in range(PhT.shape[0]):
+    nz = PhT.shape[0]
+    j = 0
+    if nz >= 2:
+        z0 = z[0]
+        z1 = z[1]
+        for r in range(W):
+            out[r] = PhT[0, r] * z0 + PhT[1, r] * z1
+        j = 2
+    else:
+        for r in range(W):
+            out[r] = 0.0
+    while j + 4 <= nz:
+        z0 = z[j]
+        z1 = z[j + 1]
+        z2 = z[j + 2]
+        z3 = z[j + 3]
+        for r in range(W):
+            out[r] += (PhT[j, r] * z0 + PhT[j + 1, r] * z1) + (PhT[j + 2, r] * z2 + PhT[j + 3, r] * z3)
+        j += 4
+    while j < nz:
         zj = z[j]
         for r in range(W):
             out[r] += PhT[j, r] * zj
+        j += 1
     if not quiet:
         for c in range(GaT.shape[0]):
             ac = acc[c]
