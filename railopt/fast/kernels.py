@@ -614,12 +614,13 @@ def _split_exp(E, n, m):
     return F, Phi, Gam
 
 
-@njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
-def _power_apply(Fp, lo, steps, v, w):
-    """``v <- F^steps v`` in place, with ``Fp[p] = F^(2^p)`` (one product per set bit; ``w`` scratch).
+@njit(cache=True, nogil=True)
+def _power_apply(FpT, steps, v, w):
+    """``v <- F^steps v`` in place, with ``FpT[p] = (F^(2^p))^T`` (one product per set bit; ``w`` scratch).
 
-    The powers of the quasi-triangular ``F`` keep its block structure ``lo``
-    (:func:`_blocks`): row ``r`` starts at column ``lo[r]``.
+    The powers of the quasi-triangular ``F`` keep its structure: column ``c``
+    has no entries below row ``c + 1``, which the axpy over the rows of
+    ``FpT`` skips.
     """
     nf = v.shape[0]
     p = 0
@@ -627,12 +628,14 @@ def _power_apply(Fp, lo, steps, v, w):
     swaps = 0
     while steps > 0:
         if steps & 1:
-            M = Fp[p]
+            MT = FpT[p]
             for r in range(nf):
-                acc = 0.0
-                for c in range(lo[r], nf):
-                    acc += M[r, c] * x[c]
-                y[r] = acc
+                y[r] = 0.0
+            for c in range(nf):
+                xc = x[c]
+                Mc = MT[c]
+                for r in range(min(c + 2, nf)):
+                    y[r] += Mc[r] * xc
             x, y = y, x
             swaps += 1
         steps >>= 1
@@ -666,11 +669,10 @@ def _delay_vectors(F, Af, bvec, ksteps, tau, integral):
         nb = 1
         while (1 << nb) <= top:
             nb += 1
-        Fp = np.empty((nb, nf, nf))
-        Fp[0] = F
+        FpT = np.empty((nb, nf, nf))          # transposed powers: (F^2k)^T = (F^k)^T (F^k)^T
+        FpT[0] = F.T
         for p in range(1, nb):
-            Fp[p] = Fp[p - 1] @ Fp[p - 1]
-        lo = _blocks(Af)
+            FpT[p] = FpT[p - 1] @ FpT[p - 1]
         v = np.empty(nf)
         w = np.empty(nf)
         for i in range(3):
@@ -685,7 +687,7 @@ def _delay_vectors(F, Af, bvec, ksteps, tau, integral):
                     for r in range(nf):
                         v[r] = bvec[r, i]
                     done = 0
-                _power_apply(Fp, lo, s - done, v, w)
+                _power_apply(FpT, s - done, v, w)
                 done = s
                 for r in range(nf):
                     phi[i, j, r] = v[r]
