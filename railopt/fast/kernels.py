@@ -18,9 +18,10 @@ computed in the coordinates of the real Schur form ``A_h = U T U^T`` (LAPACK
   ``A_f = U_f T_f U_f^T`` with ``U_f = diag(U, I)``, ``T_f = [[T, U^T B_h], [0, a I]]``.
   The white-input columns ``b_j`` live on the filter states, which ``U_f``
   leaves alone, so the right-hand side ``Q' = U_f^T Q U_f`` is formed directly
-  from the delayed-input cross terms ``e^{T_f d} b_i`` (propagated with
-  ``e^{T_f dt}`` when the delays are whole multiples of the gradient step
-  ``dt``, otherwise one ``expm`` per delay), and the covariance blocks solve
+  from the delayed-input cross terms ``e^{T_f d} b_i`` (by powers of
+  ``e^{T_f dt}``, formed by repeated squaring, when the delays are whole
+  multiples of the gradient step ``dt``, otherwise one ``expm`` per delay),
+  and the covariance blocks solve
   ``T_f,h X'_hk + X'_hk T_f,k^T + Q'_hk = 0`` by compiled Bartels–Stewart back
   substitution (:func:`_sylvester`); ``Y = (C U_f) X' (C U_f)^T``;
 * gradient (Eq. 3.89): exact zero-order hold of ``[U^T x; v]`` driven by the
