@@ -18,9 +18,10 @@ computed in the coordinates of the real Schur form ``A_h = U T U^T`` (LAPACK
   ``A_f = U_f T_f U_f^T`` with ``U_f = diag(U, I)``, ``T_f = [[T, U^T B_h], [0, a I]]``.
   The white-input columns ``b_j`` live on the filter states, which ``U_f``
   leaves alone, so the right-hand side ``Q' = U_f^T Q U_f`` is formed directly
-  from the delayed-input cross terms ``e^{T_f d} b_i`` (propagated with
-  ``e^{T_f dt}`` when the delays are whole multiples of the gradient step
-  ``dt``, otherwise one ``expm`` per delay), and the covariance blocks solve
+  from the delayed-input cross terms ``e^{T_f d} b_i`` (by powers of
+  ``e^{T_f dt}``, formed by repeated squaring, when the delays are whole
+  multiples of the gradient step ``dt``, otherwise one ``expm`` per delay),
+  and the covariance blocks solve
   ``T_f,h X'_hk + X'_hk T_f,k^T + Q'_hk = 0`` by compiled Bartels–Stewart back
   substitution (:func:`_sylvester`); ``Y = (C U_f) X' (C U_f)^T``;
 * gradient (Eq. 3.89): exact zero-order hold of ``[U^T x; v]`` driven by the
@@ -45,7 +46,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .expm import expm, solve
+from .expm import expm, qsolve, solve
 from .lapack import from_f, schur_f, to_f, trevc_f, trsyl_f
 
 __all__ = ["phase_stochastic", "phase_gradient", "refine_peak_1d"]
@@ -265,24 +266,77 @@ def _small_solve(K, r, k):
     return True
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _solve2(a00, a01, a10, a11, r0, r1):
+    """``[[a00, a01], [a10, a11]]^-1 [r0, r1]`` by elimination with partial pivoting; ``ok`` False if singular."""
+    if abs(a10) > abs(a00):
+        a00, a01, a10, a11 = a10, a11, a00, a01
+        r0, r1 = r1, r0
+    if a00 == 0.0:
+        return 0.0, 0.0, False
+    f = a10 / a00
+    d = a11 - f * a01
+    if d == 0.0:
+        return 0.0, 0.0, False
+    x1 = (r1 - f * r0) / d
+    x0 = (r0 - a01 * x1) / a00
+    return x0, x1, np.isfinite(x0) and np.isfinite(x1)
+
+
+@njit(cache=True, nogil=True)
+def _solve4(K, r):
+    """:func:`_small_solve` for ``k = 4`` (fixed trip counts, which the compiler unrolls)."""
+    for c in range(4):
+        p = c
+        big = abs(K[c, c])
+        for i in range(c + 1, 4):
+            if abs(K[i, c]) > big:
+                big = abs(K[i, c])
+                p = i
+        if big == 0.0 or not np.isfinite(big):
+            return False
+        if p != c:
+            for j in range(4):
+                K[c, j], K[p, j] = K[p, j], K[c, j]
+            r[c], r[p] = r[p], r[c]
+        inv = K[c, c]
+        for i in range(c + 1, 4):
+            f = K[i, c] / inv
+            for j in range(c, 4):
+                K[i, j] -= f * K[c, j]
+            r[i] -= f * r[c]
+    for c in range(3, -1, -1):
+        acc = r[c]
+        for j in range(c + 1, 4):
+            acc -= K[c, j] * r[j]
+        r[c] = acc / K[c, c]
+    return True
+
+
 @njit(cache=True, nogil=True)
 def _sylvester(T1, T2, Qp):
     """``X'`` with ``T1 X' + X' T2^T + Q' = 0`` for quasi-triangular ``T1``, ``T2`` (Schur coordinates).
 
     Bartels–Stewart back substitution by block rows of ``T1`` (from the last):
-    the row panel's right-hand side is updated by one product with the rows
-    already solved, then the blocks of the row are solved from the last column
-    block on, each a 1, 2 or 4 unknown system (2 x 2 diagonal blocks of the
-    real Schur forms).  Returns ``(X', info)``, info 1 where a small system is
-    singular (eigenvalues of ``T1`` and ``-T2`` meet).
+    the row panel's right-hand side ``R`` is updated by one product with the
+    rows already solved, then the blocks of the row are solved from the last
+    column block on, each a 1, 2 or 4 unknown system (2 x 2 diagonal blocks
+    of the real Schur forms), and each solved block is removed from the
+    columns of ``R`` still to come (``R[:, :j0] -= X[I, J] T2[:j0, J]^T``,
+    along rows of ``T2^T``).  The 2-unknown systems are eliminated in closed
+    form with partial pivoting, the 4-unknown ones (Kronecker form of
+    ``T1_II X + X T2_JJ^T``) by :func:`_small_solve`.  Returns ``(X', info)``,
+    info 1 where a small system is singular (eigenvalues of ``T1`` and
+    ``-T2`` meet).
     """
     n1 = T1.shape[0]
     n2 = T2.shape[0]
-    X = np.empty((n1, n2))
+    X = np.zeros((n1, n2))
     if n1 == 0 or n2 == 0:
-        return np.zeros((n1, n2)), 0
+        return X, 0
     b1 = _blocks(T1)
     b2 = _blocks(T2)
+    T2T = np.ascontiguousarray(T2.T)
     K = np.empty((4, 4))
     r = np.empty(4)
     R = np.empty((2, n2))
@@ -290,42 +344,81 @@ def _sylvester(T1, T2, Qp):
     while i_end > 0:
         i0 = b1[i_end - 1]
         si = i_end - i0
-        for a in range(si):                       # R = -Q[I, :] - T1[I, I_end:] X[I_end:, :]
+        R0 = R[0]                                 # R = -Q[I, :] - T1[I, I_end:] X[I_end:, :]
+        R1 = R[1]
+        Q0 = Qp[i0]
+        Q1 = Qp[i_end - 1]
+        for j in range(n2):
+            R0[j] = -Q0[j]
+            R1[j] = -Q1[j]
+        for k in range(i_end, n1):
+            t0 = T1[i0, k]
+            t1 = T1[i_end - 1, k] if si == 2 else 0.0
+            Xk = X[k]
             for j in range(n2):
-                R[a, j] = -Qp[i0 + a, j]
-            for k in range(i_end, n1):
-                t = T1[i0 + a, k]
-                if t != 0.0:
-                    for j in range(n2):
-                        R[a, j] -= t * X[k, j]
+                R0[j] -= t0 * Xk[j]
+                R1[j] -= t1 * Xk[j]
         j_end = n2
         while j_end > 0:
             j0 = b2[j_end - 1]
             sj = j_end - j0
-            # unknowns x[a, b] -> index a * sj + b
-            for a in range(si):
-                for bb in range(sj):
-                    acc = R[a, j0 + bb]
-                    for l in range(j_end, n2):           # - X[I, l] T2[J, l]
-                        acc -= X[i0 + a, l] * T2[j0 + bb, l]
-                    r[a * sj + bb] = acc
             if si == 1 and sj == 1:
                 den = T1[i0, i0] + T2[j0, j0]
                 if den == 0.0:
                     return X, 1
-                X[i0, j0] = r[0] / den
-            else:
-                for a in range(si):
-                    for bb in range(sj):
-                        for c in range(si):
-                            for d in range(sj):
-                                K[a * sj + bb, c * sj + d] = ((T1[i0 + a, i0 + c] if d == bb else 0.0)
-                                                              + (T2[j0 + bb, j0 + d] if c == a else 0.0))
-                if not _small_solve(K, r, si * sj):
+                X[i0, j0] = R[0, j0] / den
+            elif sj == 1:                         # (T1_II + t I) x = r
+                t = T2[j0, j0]
+                x0, x1, ok = _solve2(T1[i0, i0] + t, T1[i0, i0 + 1], T1[i0 + 1, i0], T1[i0 + 1, i0 + 1] + t,
+                                     R[0, j0], R[1, j0])
+                if not ok:
                     return X, 1
-                for a in range(si):
-                    for bb in range(sj):
-                        X[i0 + a, j0 + bb] = r[a * sj + bb]
+                X[i0, j0] = x0
+                X[i0 + 1, j0] = x1
+            elif si == 1:                         # x (T2_JJ^T + t I) = r, i.e. (T2_JJ + t I) x^T = r^T
+                t = T1[i0, i0]
+                x0, x1, ok = _solve2(T2[j0, j0] + t, T2[j0, j0 + 1], T2[j0 + 1, j0], T2[j0 + 1, j0 + 1] + t,
+                                     R[0, j0], R[0, j0 + 1])
+                if not ok:
+                    return X, 1
+                X[i0, j0] = x0
+                X[i0, j0 + 1] = x1
+            else:                                 # unknowns x[a, b] -> index 2 a + b
+                a00, a01, a10, a11 = T1[i0, i0], T1[i0, i0 + 1], T1[i0 + 1, i0], T1[i0 + 1, i0 + 1]
+                c00, c01, c10, c11 = T2[j0, j0], T2[j0, j0 + 1], T2[j0 + 1, j0], T2[j0 + 1, j0 + 1]
+                K[0, 0] = a00 + c00
+                K[0, 1] = c01
+                K[0, 2] = a01
+                K[0, 3] = 0.0
+                K[1, 0] = c10
+                K[1, 1] = a00 + c11
+                K[1, 2] = 0.0
+                K[1, 3] = a01
+                K[2, 0] = a10
+                K[2, 1] = 0.0
+                K[2, 2] = a11 + c00
+                K[2, 3] = c01
+                K[3, 0] = 0.0
+                K[3, 1] = a10
+                K[3, 2] = c10
+                K[3, 3] = a11 + c11
+                r[0] = R[0, j0]
+                r[1] = R[0, j0 + 1]
+                r[2] = R[1, j0]
+                r[3] = R[1, j0 + 1]
+                if not _solve4(K, r):
+                    return X, 1
+                X[i0, j0] = r[0]
+                X[i0, j0 + 1] = r[1]
+                X[i0 + 1, j0] = r[2]
+                X[i0 + 1, j0 + 1] = r[3]
+            for bb in range(sj):                  # R[:, :j0] -= X[I, J] T2[:j0, J]^T
+                x0 = X[i0, j0 + bb]
+                x1 = X[i_end - 1, j0 + bb] if si == 2 else 0.0
+                Tb = T2T[j0 + bb]
+                for j in range(j0):
+                    R0[j] -= x0 * Tb[j]
+                    R1[j] -= x1 * Tb[j]
             j_end = j0
         i_end = i0
     return X, 0
@@ -378,7 +471,7 @@ def _modal_data(T, Cx, Vi, Wm, pair, Vm, D, dt):
     if info != 0:
         return 0, err
     V = from_f(vf)
-    Vi[:, :] = solve(V, np.eye(n))
+    Vi[:, :] = qsolve(V, np.eye(n), True)             # V is quasi-triangular like T
     cond = _norm1(V) * _norm1(Vi)
     if not (cond <= MODAL_COND):
         return 0, err
@@ -455,7 +548,7 @@ def _decay_data(T, Bs, Cg, modal, P, Wm, pair, Vm, D, dt):
             for c in range(m):
                 M[o, c] = Cg[o, c]
         return S, M, g, 0
-    S = -solve(T, Bs)
+    S = -qsolve(T, Bs, False)
     Cx = np.ascontiguousarray(Cg[:, :n])
     M = _mm(Cx, S) + Cg[:, n:]
     if modal:
@@ -522,39 +615,35 @@ def _split_exp(E, n, m):
     return F, Phi, Gam
 
 
-@njit(cache=True, nogil=True, fastmath=True)
-def _chains(FT, V, kmax, out, ksteps, lead):
-    """Propagate the columns ``V[i]`` by ``F`` together (independent chains), storing ``F^s b_i`` at the delays.
+@njit(cache=True, nogil=True)
+def _power_apply(FpT, steps, v, w):
+    """``v <- F^steps v`` in place, with ``FpT[p] = (F^(2^p))^T`` (one product per set bit; ``w`` scratch).
 
-    ``FT = F^T`` (``F`` quasi-upper triangular: row ``c`` of ``FT`` has no
-    entries beyond column ``c + 1``); chain ``i`` runs ``kmax[i]`` steps and ``out[i,
-    j]`` receives ``F^s b_i`` where ``s = ksteps[j] - ksteps[lead[i]]``.
+    The powers of the quasi-triangular ``F`` keep its structure: column ``c``
+    has no entries below row ``c + 1``, which the axpy over the rows of
+    ``FpT`` skips.
     """
-    nf = FT.shape[0]
-    nc = V.shape[0]
-    W = np.empty_like(V)
-    top = 0
-    for i in range(nc):
-        top = max(top, kmax[i])
-    for s in range(1, top + 1):
-        for i in range(nc):
-            if s > kmax[i]:
-                continue
+    nf = v.shape[0]
+    p = 0
+    x, y = v, w
+    swaps = 0
+    while steps > 0:
+        if steps & 1:
+            MT = FpT[p]
             for r in range(nf):
-                W[i, r] = 0.0
+                y[r] = 0.0
             for c in range(nf):
-                vc = V[i, c]
-                hi = min(c + 2, nf)
-                for r in range(hi):
-                    W[i, r] += FT[c, r] * vc
-        V, W = W, V
-        for i in range(nc):
-            if s > kmax[i]:
-                continue
-            for j in range(lead[i] + 1, 4):
-                if ksteps[j] - ksteps[lead[i]] == s:
-                    for r in range(nf):
-                        out[lead[i], j, r] = V[i, r]
+                xc = x[c]
+                Mc = MT[c]
+                for r in range(min(c + 2, nf)):
+                    y[r] += Mc[r] * xc
+            x, y = y, x
+            swaps += 1
+        steps >>= 1
+        p += 1
+    if swaps % 2 == 1:
+        for r in range(nf):
+            v[r] = w[r]
 
 
 @njit(cache=True, nogil=True)
@@ -562,28 +651,47 @@ def _delay_vectors(F, Af, bvec, ksteps, tau, integral):
     """``phi[i, j] = e^{A_f (tau_j - tau_i)} b_i`` for ``i < j`` (zeros elsewhere), in Schur coordinates.
 
     ``Af`` is the quasi-triangular Schur factor of the filtered half and ``F =
-    e^{Af dt}`` (zero below the first subdiagonal, which the products skip).
-    ``bvec[:, i]`` is input ``i``'s column ``b_i``; with ``integral`` the delays
-    are ``ksteps * dt`` and ``F`` is applied repeatedly (the three chains
-    together, :func:`_chains`), otherwise one exponential per delay.
+    e^{Af dt}`` (zero below the first subdiagonal).  ``bvec[:, i]`` is input
+    ``i``'s column ``b_i``; with ``integral`` the delays are ``ksteps * dt``
+    and ``e^{A_f s dt} = F^s``: the powers ``F^(2^p)`` by repeated squaring,
+    and each chain ``b_i -> phi[i, i+1] -> phi[i, i+2] ...`` advanced by the
+    step differences (:func:`_power_apply`, a few matrix-vector products per
+    delay instead of one per step); otherwise one exponential per delay.
     """
     nf = F.shape[0]
     phi = np.zeros((4, 4, nf))
     if nf == 0:
         return phi
     if integral:
-        V = np.zeros((3, nf))
-        kmax = np.zeros(3, dtype=np.int64)
-        lead = np.arange(3)
+        top = 0
+        for i in range(4):
+            for j in range(i + 1, 4):
+                top = max(top, ksteps[j] - ksteps[i])
+        nb = 1
+        while (1 << nb) <= top:
+            nb += 1
+        FpT = np.empty((nb, nf, nf))          # transposed powers: (F^2k)^T = (F^k)^T (F^k)^T
+        FpT[0] = F.T
+        for p in range(1, nb):
+            FpT[p] = FpT[p - 1] @ FpT[p - 1]
+        v = np.empty(nf)
+        w = np.empty(nf)
         for i in range(3):
             for r in range(nf):
-                V[i, r] = bvec[r, i]
+                v[r] = bvec[r, i]
+            done = 0
             for j in range(i + 1, 4):
-                kmax[i] = max(kmax[i], ksteps[j] - ksteps[i])
-                if ksteps[j] == ksteps[i]:
+                s = ksteps[j] - ksteps[i]
+                if s < 0:                         # no earlier wheelset: the term is absent
+                    continue
+                if s < done:                      # steps not in order: start the chain again
                     for r in range(nf):
-                        phi[i, j, r] = bvec[r, i]
-        _chains(np.ascontiguousarray(F.T), V, kmax, phi, ksteps, lead)
+                        v[r] = bvec[r, i]
+                    done = 0
+                _power_apply(FpT, s - done, v, w)
+                done = s
+                for r in range(nf):
+                    phi[i, j, r] = v[r]
         return phi
     for i in range(3):
         for j in range(i + 1, 4):
@@ -655,17 +763,26 @@ def _filtered_a(Ah, Bh, a):
 
 
 @njit(cache=True, nogil=True)
-def _mv(M, x, trans):
-    """``M x`` (``trans``: ``M^T x``)."""
+def _mv_into(M, x, trans, out, add):
+    """``out = M x`` (``trans``: ``M^T x``); ``add``: ``out += ...`` instead."""
     r = M.shape[1] if trans else M.shape[0]
     c = M.shape[0] if trans else M.shape[1]
-    out = np.zeros(r)
+    if not add:
+        for i in range(r):
+            out[i] = 0.0
+    if trans:                               # axpy along the rows of M
+        for j in range(c):
+            xj = x[j]
+            Mj = M[j]
+            for i in range(r):
+                out[i] += Mj[i] * xj
+        return
     for i in range(r):
         acc = 0.0
+        Mi = M[i]
         for j in range(c):
-            acc += (M[j, i] if trans else M[i, j]) * x[j]
-        out[i] = acc
-    return out
+            acc += Mi[j] * x[j]
+        out[i] += acc
 
 
 @njit(cache=True, nogil=True)
@@ -693,24 +810,44 @@ def _relative_residual(Afe, Ufe, Xee, Afo, Ufo, Xoo, Xeo, Qee, Qoo, Qeo, probe):
     den = 2.0 * np.sqrt(_sq(Afe) + _sq(Afo)) * np.sqrt(_sq(Xee) + _sq(Xoo) + 2.0 * _sq(Xeo)) \
         + np.sqrt(_sq(Qee) + _sq(Qoo) + 2.0 * _sq(Qeo))
     worst = 0.0
+    buf = np.empty((7, max(ne, no, 1)))
+    ue, we, s1, s2, te = buf[0, :ne], buf[1, :ne], buf[2, :ne], buf[3, :ne], buf[4, :ne]
+    buf_o = np.empty((7, max(no, 1)))
+    uo, wo, t1, t2, to = buf_o[0, :no], buf_o[1, :no], buf_o[2, :no], buf_o[3, :no], buf_o[4, :no]
+    ra, rb = buf[5, :ne], buf[6, :ne]
+    qa, qb = buf_o[5, :no], buf_o[6, :no]
     for k in range(probe.shape[0]):
-        ve = np.ascontiguousarray(probe[k, :ne])
-        vo = np.ascontiguousarray(probe[k, ne:ne + no])
+        ve = probe[k, :ne]
+        vo = probe[k, ne:ne + no]
         # R v = A_f U_f (X' u) + U_f (X' w + Q' u), u = U_f^T v, w = U_f^T A_f^T v (both halves at once)
-        ue = _mv(Ufe, ve, True)
-        we = _mv(Ufe, _mv(Afe, ve, True), True)
-        s1 = _mv(Xee, ue, False)
-        s2 = _mv(Xee, we, False) + _mv(Qee, ue, False)
+        _mv_into(Ufe, ve, True, ue, False)
+        _mv_into(Afe, ve, True, te, False)
+        _mv_into(Ufe, te, True, we, False)
+        _mv_into(Xee, ue, False, s1, False)
+        _mv_into(Xee, we, False, s2, False)
+        _mv_into(Qee, ue, False, s2, True)
         if no > 0:
-            uo = _mv(Ufo, vo, True)
-            wo = _mv(Ufo, _mv(Afo, vo, True), True)
-            s1 += _mv(Xeo, uo, False)
-            s2 += _mv(Xeo, wo, False) + _mv(Qeo, uo, False)
-        num = _sq(_mv(Afe, _mv(Ufe, s1, False), False) + _mv(Ufe, s2, False))
+            _mv_into(Ufo, vo, True, uo, False)
+            _mv_into(Afo, vo, True, to, False)
+            _mv_into(Ufo, to, True, wo, False)
+            _mv_into(Xeo, uo, False, s1, True)
+            _mv_into(Xeo, wo, False, s2, True)
+            _mv_into(Qeo, uo, False, s2, True)
+        _mv_into(Ufe, s1, False, ra, False)
+        _mv_into(Afe, ra, False, rb, False)
+        _mv_into(Ufe, s2, False, rb, True)
+        num = _sq(rb)
         if no > 0:
-            t1 = _mv(Xeo, ue, True) + _mv(Xoo, uo, False)
-            t2 = _mv(Xeo, we, True) + _mv(Xoo, wo, False) + _mv(Qeo, ue, True) + _mv(Qoo, uo, False)
-            num += _sq(_mv(Afo, _mv(Ufo, t1, False), False) + _mv(Ufo, t2, False))
+            _mv_into(Xeo, ue, True, t1, False)
+            _mv_into(Xoo, uo, False, t1, True)
+            _mv_into(Xeo, we, True, t2, False)
+            _mv_into(Xoo, wo, False, t2, True)
+            _mv_into(Qeo, ue, True, t2, True)
+            _mv_into(Qoo, uo, False, t2, True)
+            _mv_into(Ufo, t1, False, qa, False)
+            _mv_into(Afo, qa, False, qb, False)
+            _mv_into(Ufo, t2, False, qb, True)
+            num += _sq(qb)
         rel = np.sqrt(num / (_sq(ve) + _sq(vo))) / den
         if not (rel <= worst):
             worst = rel
@@ -799,12 +936,10 @@ def phase_stochastic(A, B, Cs, Cg, run, eidx, ew, oidx, ow, ieidx, iew, ioidx, i
             info[d] = RESIDUAL
             continue
         # Y = C X C^T with X = Uf X' Uf^T: (C Uf) X' (C Uf)^T
-        Cse = _mm(_rows_transform(Csd, n, eidx, ew, ieidx, iew), Ufe)
-        Z = _mm(_mm(Cse, Xee), _t(Cse))
+        Cso = _rows_transform(Csd, n, oidx, ow, ioidx, iow)
         if no + mo > 0:
-            Cso = _mm(_rows_transform(Csd, n, oidx, ow, ioidx, iow), Ufo)
-            W = _mm(_mm(Cse, Xeo), _t(Cso))
-            Z += W + _t(W) + _mm(_mm(Cso, Xoo), _t(Cso))
+            Cso = _mm(Cso, Ufo)
+        Z = _covariance_rows(_mm(_rows_transform(Csd, n, eidx, ew, ieidx, iew), Ufe), Cso, Xee, Xeo, Xoo)
         finite = True
         for v in Z.ravel():
             if not np.isfinite(v):
@@ -824,6 +959,35 @@ def phase_stochastic(A, B, Cs, Cg, run, eidx, ew, oidx, ow, ieidx, iew, ioidx, i
         S_o[d], M_o[d], g_o[d], mod_o[d] = _decay_data(To, Bso, Cgo, modal, P_o[d], W_o[d], pair_o[d], Vm_o[d],
                                                        D_o[d], dt)
         info[d] = OK
+
+
+@njit(cache=True, nogil=True)
+def _covariance_rows(Ce, Co, Xee, Xeo, Xoo):
+    """``C X C^T`` for ``C = [C_e, C_o]`` and the symmetric ``X = [[X_ee, X_eo], [X_eo^T, X_oo]]``.
+
+    Two products with the stacked rows: ``G = C X``, then ``G C^T``.
+    """
+    p = Ce.shape[0]
+    ne = Ce.shape[1]
+    no = Co.shape[1]
+    N = ne + no
+    C = np.empty((p, N))
+    X = np.empty((N, N))
+    for o in range(p):
+        for i in range(ne):
+            C[o, i] = Ce[o, i]
+        for i in range(no):
+            C[o, ne + i] = Co[o, i]
+    for i in range(ne):
+        for j in range(ne):
+            X[i, j] = Xee[i, j]
+        for j in range(no):
+            X[i, ne + j] = Xeo[i, j]
+            X[ne + j, i] = Xeo[i, j]
+    for i in range(no):
+        for j in range(no):
+            X[ne + i, ne + j] = Xoo[i, j]
+    return _mm(_mm(C, X), _t(C))
 
 
 @njit(cache=True, nogil=True)
@@ -849,15 +1013,34 @@ def _step(PhT, GaT, z, acc, out, quiet):
     """``out = [Phi; Cg] z + [Gam; 0] acc`` (one design, one half), column by column.
 
     Axpy form over the (padded) rows, so that the inner loop runs in vector
-    registers without horizontal sums.
+    registers without horizontal sums; four columns per pass over ``out``
+    (fewer loads and stores of it per column).
     """
     W = PhT.shape[1]
-    for r in range(W):
-        out[r] = 0.0
-    for j in range(PhT.shape[0]):
+    nz = PhT.shape[0]
+    j = 0
+    if nz >= 2:
+        z0 = z[0]
+        z1 = z[1]
+        for r in range(W):
+            out[r] = PhT[0, r] * z0 + PhT[1, r] * z1
+        j = 2
+    else:
+        for r in range(W):
+            out[r] = 0.0
+    while j + 4 <= nz:
+        z0 = z[j]
+        z1 = z[j + 1]
+        z2 = z[j + 2]
+        z3 = z[j + 3]
+        for r in range(W):
+            out[r] += (PhT[j, r] * z0 + PhT[j + 1, r] * z1) + (PhT[j + 2, r] * z2 + PhT[j + 3, r] * z3)
+        j += 4
+    while j < nz:
         zj = z[j]
         for r in range(W):
             out[r] += PhT[j, r] * zj
+        j += 1
     if not quiet:
         for c in range(GaT.shape[0]):
             ac = acc[c]
