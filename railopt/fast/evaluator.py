@@ -17,7 +17,6 @@ same time grid), organised for speed:
 * every half in the coordinates of its real Schur form (one factorisation for
   the Lyapunov solve, the exponential, the delay terms and the gradient);
 * compiled loops over the population (:mod:`.kernels`), in parallel threads,
-  each span of designs taken through the stochastic and the gradient phase in one pass,
   with LAPACK ``dgees`` for the Schur step, ``dtrevc`` for the eigenvectors of the
   stopping bound and compiled Bartels–Stewart substitution for the Sylvester steps;
 * gradient outputs that are identical for the whole population (F_a = F_c
@@ -37,7 +36,6 @@ import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-from numba import njit
 
 from .. import threads_from_env
 from ..analysis.stochastic import RESIDUAL_TOL
@@ -111,18 +109,6 @@ def _parallel(kernel, args, count: int, threads: int, chunk: int = 1):
         return
     for f in [pool().submit(kernel, *args, a, b) for a, b in spans]:
         f.result()
-
-
-@njit(cache=True, nogil=True)
-def _both_phases(stochastic, gradient, info, good, lo, hi):
-    """:func:`kernels.phase_stochastic`, then :func:`kernels.phase_gradient` on the designs it computed, for
-    designs ``lo:hi`` (one pass per span of designs: one parallel region, the design's data still in cache).
-    ``info`` is the stochastic phase's result array and ``good`` the gradient phase's ``run`` mask, both
-    also in the argument tuples."""
-    kernels.phase_stochastic(*stochastic, lo, hi)
-    for d in range(lo, min(hi, info.shape[0])):
-        good[d] = info[d] == kernels.OK
-    kernels.phase_gradient(*gradient, lo, hi)
 
 
 def _probes(n: int) -> np.ndarray:
@@ -206,22 +192,20 @@ def _run(A, B, Cs, Cg, basis: Basis, track: Track, tau, dt, acc, ksteps, integra
                   np.zeros((P, pg, nh)), np.zeros((P, nh), dtype=np.int64), np.zeros(P, dtype=np.int64),
                   np.zeros((P, pg, nh)), np.zeros((P, nh, 2))]
     run = np.ones(P, dtype=np.bool_)
-    stochastic = (A, B, Cs, Cg, run, basis.eidx, basis.ew, basis.oidx, basis.ow,
-                  basis.ieidx, basis.iew, basis.ioidx, basis.iow,
-                  -1.0 / track.eps, noise_intensity(track), dt, ksteps, tau, integral, MARGIN,
-                  _probes(ne + me + no + mo), RESIDUAL_TOL, MODAL_BOUND, Y, info, *zoh, *decay)
+    _parallel(kernels.phase_stochastic,
+              (A, B, Cs, Cg, run, basis.eidx, basis.ew, basis.oidx, basis.ow,
+               basis.ieidx, basis.iew, basis.ioidx, basis.iow,
+               -1.0 / track.eps, noise_intensity(track), dt, ksteps, tau, integral, MARGIN,
+               _probes(ne + me + no + mo), RESIDUAL_TOL, MODAL_BOUND, Y, info, *zoh, *decay), P, threads, chunk=8)
     peaks = np.full((P, pg), np.nan)
     steps = np.zeros(P, dtype=np.int64)
     if pg:
         acc_e, acc_o = _half_inputs(basis, acc)
         moving = np.flatnonzero(np.any(acc != 0, axis=1))
         k_quiet = int(moving[-1]) + 1 if moving.size else 0
-        good = np.zeros(P, dtype=np.bool_)
-        _parallel(_both_phases, (stochastic, (*zoh, acc_e, acc_o, *decay, k_quiet, STOP_EARLY, good, peaks, steps),
-                                 info, good),
+        _parallel(kernels.phase_gradient, (*zoh, acc_e, acc_o, *decay, k_quiet, STOP_EARLY, info == kernels.OK,
+                                           peaks, steps),
                   P, threads, chunk=8)
-    else:
-        _parallel(kernels.phase_stochastic, stochastic, P, threads, chunk=8)
     good = info == kernels.OK
     kind_e, kind_o = decay[6], (decay[15] if no else np.full(P, 2))
     last_run["modal_bound"] = last_run.get("modal_bound", 0) + int(((kind_e > 0) & (kind_o > 0))[good].sum())
