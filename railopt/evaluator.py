@@ -61,7 +61,7 @@ from .system import ClosedLoop, Config, build
 from .track import Track
 from .vehicle import delays
 
-__all__ = ["evaluate_study", "evaluate", "evaluate_closed_loop", "ROUTES", "METHODS", "FAST_MIN_POP", "CHUNK",
+__all__ = ["evaluate_study", "evaluate", "evaluate_closed_loop", "ROUTES", "METHODS", "FAST_MIN_POP", "CHUNK", "SPLIT",
            "EVAL_STATS", "reference_stats", "frequency_stats", "fast_route", "timedomain_route"]
 
 #: ``method`` values of :func:`evaluate`
@@ -69,9 +69,12 @@ METHODS = ("covariance", "reference", "fast", "frequency")
 #: smallest population for which ``covariance`` uses the compiled route (it is as exact as the reference
 #: route, to ~1e-10, and faster from one design on)
 FAST_MIN_POP = 1
-#: designs per thread task in :func:`evaluate` for a large population (memory bound; below 2 x CHUNK one
-#: build and the kernels' own threads are faster: 5500 against 3900 designs/s at 303 designs)
+#: most designs per thread task in :func:`evaluate` (a memory bound of one build)
 CHUNK = 2048
+#: smallest population :func:`evaluate` builds in parallel chunks (below, one build and the kernels' own
+#: threads are faster: 5500 against 3900 designs/s at 303 designs, even at 600-800; at 1000 the chunks
+#: gave 7500 -> 8000 designs/s for modal_s4, 7700 -> 8600 for local_cf_s2, alternating runs)
+SPLIT = 1000
 #: cumulative wall time and designs spent in :func:`evaluate` (read by ``make bench``)
 EVAL_STATS = {"calls": 0, "designs": 0, "seconds": 0.0}
 
@@ -266,17 +269,18 @@ def evaluate(values: Mapping[str, np.ndarray], config: Config, method: str = "co
 
     Notes
     -----
-    With the compiled route a large population is cut into chunks of
-    :data:`CHUNK` designs that are built and evaluated on the worker threads
-    (numpy and the kernels release the GIL), which bounds the memory of one
-    build; a smaller population is built once and its kernels run on the
-    worker threads.
+    With the compiled route a population of at least :data:`SPLIT` designs
+    is cut into chunks of at most :data:`CHUNK` designs (a whole round per
+    thread) that are built and evaluated on the worker threads (numpy and the
+    kernels release the GIL), which also bounds the memory of one build; a
+    smaller population is built once and its kernels run on the worker
+    threads.
     """
     t0 = time.perf_counter()
     P = max([np.size(v) for v in values.values()] or [1])
     from .fast.evaluator import THREADS, pool
     if (STRATEGIES[config.strategy].linear and method in ("covariance", "fast") and _fast_enabled()
-            and THREADS > 1 and P >= 2 * CHUNK):
+            and THREADS > 1 and P >= max(SPLIT, 2)):
         parts = np.array_split(np.arange(P), THREADS * -(-P // (CHUNK * THREADS)))    # a whole round per thread
         run = lambda idx: evaluate_closed_loop(build(_chunk_values(values, P, idx), config), "fast", threads=1)
         out = pd.concat(list(pool().map(run, parts)), ignore_index=True)

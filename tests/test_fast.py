@@ -402,8 +402,10 @@ def test_chunked_threads_equal_single_call(monkeypatch):
     v = st.design_values(random_designs(st, 40, 8))
     one = evaluator.evaluate_closed_loop(build(v, st.config), "fast", threads=1)
     monkeypatch.setattr(evaluator, "CHUNK", 8)
+    monkeypatch.setattr(evaluator, "SPLIT", 16)
     monkeypatch.setattr(fe, "THREADS", 2)
     many = evaluator.evaluate(v, st.config)
+    assert fe.last_run["designs"] < 40                  # the last chunk's kernel call: the population was cut
     pd.testing.assert_frame_equal(one, many, rtol=1e-13, atol=0)
 
 
