@@ -76,14 +76,16 @@ def staged_kernel():
     return njit(nogil=True)(scope["_staged"])
 
 
-def _best(f, reps: int = 3) -> float:
+def _once(f) -> float:
+    t0 = time.perf_counter()
     f()
-    best = np.inf
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        f()
-        best = min(best, time.perf_counter() - t0)
-    return best
+    return time.perf_counter() - t0
+
+
+def _best(f, reps: int = 3) -> float:
+    """Best of ``reps`` timed calls after one untimed call (compilation, caches)."""
+    f()
+    return min(_once(f) for _ in range(reps))
 
 
 def profile_evaluator(path: Path, designs: int, seed: int) -> None:

@@ -117,27 +117,6 @@ def test_compiled_sylvester_matches_scipy():
         assert np.abs(X - ref).max() <= 1e-12 * np.abs(ref).max()
 
 
-def test_delay_chains_equal_one_exponential_per_delay():
-    """The delay terms by repeated steps of e^{T_f dt} equal those from e^{T_f d} for each delay d."""
-    rng = np.random.default_rng(8)
-    n, m, a, dt = 9, 2, -125.0, 1 / 110
-    A = rng.standard_normal((n, n)) * 5
-    A -= (np.linalg.eigvals(A).real.max() + 0.5) * np.eye(n)
-    T, U = sla.schur(A)
-    Tf, _ = kernels._augmented_schur(T, U, rng.standard_normal((n, m)), a)
-    F, _, _ = kernels._split_exp(expm(kernels._augmented_m(T, Tf[:n, n:], a, dt)), n, m)
-    b = np.zeros((n + m, 4))
-    b[n:, :] = rng.standard_normal((m, 4))
-    ks = np.array([0, 5, 38, 43])
-    chained = kernels._delay_vectors(F, Tf, b, ks, ks * dt, True)
-    direct = kernels._delay_vectors(F, Tf, b, ks, ks * dt, False)
-    for i in range(4):
-        for j in range(4):
-            ref = sla.expm(Tf * (ks[j] - ks[i]) * dt) @ b[:, i] if i < j else np.zeros(n + m)
-            assert np.abs(direct[i, j] - ref).max() <= 1e-12 * max(np.abs(ref).max(), 1e-300)
-            assert np.abs(chained[i, j] - ref).max() <= 1e-11 * max(np.abs(ref).max(), 1e-300)
-
-
 def test_probe_residual_equals_the_dense_residual():
     """The guard's probe residual of the even/odd blocks equals ||R v|| / (...) formed densely."""
     rng = np.random.default_rng(0)

@@ -103,24 +103,29 @@ def test_sylvester_blocks_of_every_shape():
 
 
 def test_delay_vectors_by_squaring_for_any_step_pattern():
-    """Steps in any order, repeated and zero gaps: each term against one exponential per delay."""
+    """Steps in any order, repeated and zero gaps: each term, by powers of the kernel's e^{T_f dt} (whole
+    steps) and by one exponential per delay (any delays), against SciPy's exponential per delay."""
     rng = np.random.default_rng(9)
     n, m, a, dt = 10, 2, -125.0, 1 / 110
     A = rng.standard_normal((n, n)) * 4
     A -= (np.linalg.eigvals(A).real.max() + 0.5) * np.eye(n)
     T, U = sla.schur(A)
     Tf, _ = kernels._augmented_schur(T, U, rng.standard_normal((n, m)), a)
-    F = sla.expm(Tf * dt)
+    F, _, _ = kernels._split_exp(fexpm.expm(kernels._augmented_m(T, Tf[:n, n:], a, dt)), n, m)
     b = np.zeros((n + m, 4))
     b[n:, :] = rng.standard_normal((m, 4))
     for ks in ([0, 5, 38, 43], [0, 0, 64, 129], [0, 7, 3, 10], [2, 1, 1, 0]):
         ks = np.array(ks)
         phi = kernels._delay_vectors(F, Tf, b, ks, ks * dt, True)
+        direct = kernels._delay_vectors(F, Tf, b, ks, ks * dt, False)
         for i in range(4):
             for j in range(4):
                 s = ks[j] - ks[i]
                 ref = sla.expm(Tf * s * dt) @ b[:, i] if i < j and s >= 0 else np.zeros(n + m)
-                assert np.abs(phi[i, j] - ref).max() <= 1e-11 * max(np.abs(ref).max(), 1e-300)
+                scale = max(np.abs(ref).max(), 1e-300)
+                assert np.abs(phi[i, j] - ref).max() <= 1e-11 * scale
+                if i < j and s >= 0:
+                    assert np.abs(direct[i, j] - ref).max() <= 1e-12 * scale
 
 
 def test_covariance_rows_equal_the_dense_product():
