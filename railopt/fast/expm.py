@@ -32,11 +32,11 @@ _B13 = np.array([64764752532480000., 32382376266240000., 7771770303897600., 1187
 
 @njit(cache=True, nogil=True)
 def _norm1(A):
-    n = A.shape[0]
+    """``||A||_1``: the largest column sum of absolute values."""
     best = 0.0
-    for j in range(n):
+    for j in range(A.shape[1]):
         s = 0.0
-        for i in range(n):
+        for i in range(A.shape[0]):
             s += abs(A[i, j])
         if s > best:
             best = s

@@ -46,7 +46,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .expm import expm, qsolve, solve
+from .expm import _norm1, expm, qsolve, solve
 from .lapack import from_f, schur_f, to_f, trevc_f, trsyl_f
 
 __all__ = ["phase_stochastic", "phase_gradient", "refine_peak_1d"]
@@ -239,33 +239,6 @@ def _blocks(T):
     return start
 
 
-@njit(cache=True, nogil=True)
-def _small_solve(K, r, k):
-    """Solve the ``k x k`` system ``K x = r`` in place (partial pivoting); False if a pivot vanishes."""
-    for c in range(k):
-        p = c
-        for i in range(c + 1, k):
-            if abs(K[i, c]) > abs(K[p, c]):
-                p = i
-        if K[p, c] == 0.0 or not np.isfinite(K[p, c]):
-            return False
-        if p != c:
-            for j in range(k):
-                K[c, j], K[p, j] = K[p, j], K[c, j]
-            r[c], r[p] = r[p], r[c]
-        for i in range(c + 1, k):
-            f = K[i, c] / K[c, c]
-            for j in range(c, k):
-                K[i, j] -= f * K[c, j]
-            r[i] -= f * r[c]
-    for c in range(k - 1, -1, -1):
-        acc = r[c]
-        for j in range(c + 1, k):
-            acc -= K[c, j] * r[j]
-        r[c] = acc / K[c, c]
-    return True
-
-
 @njit(cache=True, nogil=True, inline="always")
 def _solve2(a00, a01, a10, a11, r0, r1):
     """``[[a00, a01], [a10, a11]]^-1 [r0, r1]`` by elimination with partial pivoting; ``ok`` False if singular."""
@@ -285,7 +258,8 @@ def _solve2(a00, a01, a10, a11, r0, r1):
 
 @njit(cache=True, nogil=True)
 def _solve4(K, r):
-    """:func:`_small_solve` for ``k = 4`` (fixed trip counts, which the compiler unrolls)."""
+    """Solve the 4 x 4 system ``K x = r`` in place by elimination with partial pivoting (fixed trip counts,
+    which the compiler unrolls); False if a pivot vanishes."""
     for c in range(4):
         p = c
         big = abs(K[c, c])
@@ -325,7 +299,7 @@ def _sylvester(T1, T2, Qp):
     columns of ``R`` still to come (``R[:, :j0] -= X[I, J] T2[:j0, J]^T``,
     along rows of ``T2^T``).  The 2-unknown systems are eliminated in closed
     form with partial pivoting, the 4-unknown ones (Kronecker form of
-    ``T1_II X + X T2_JJ^T``) by :func:`_small_solve`.  Returns ``(X', info)``,
+    ``T1_II X + X T2_JJ^T``) by :func:`_solve4`.  Returns ``(X', info)``,
     info 1 where a small system is singular (eigenvalues of ``T1`` and
     ``-T2`` meet).
     """
@@ -426,18 +400,6 @@ def _sylvester(T1, T2, Qp):
 
 #: largest condition estimate ``||V||_1 ||V^-1||_1`` of a half's eigenvector matrix for the modal stopping bound
 MODAL_COND = 1e6
-
-
-@njit(cache=True, nogil=True)
-def _norm1(A):
-    best = 0.0
-    for j in range(A.shape[1]):
-        acc = 0.0
-        for i in range(A.shape[0]):
-            acc += abs(A[i, j])
-        if acc > best:
-            best = acc
-    return best
 
 
 #: largest condition estimate for running the free response (after the gradient) mode by mode
@@ -793,6 +755,22 @@ def _sq(M):
     return acc
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _probe_coords(Uf, Af, v, u, t, w):
+    """One half's probe in Schur coordinates: ``u = U_f^T v`` and ``w = U_f^T A_f^T v`` (``t`` scratch)."""
+    _mv_into(Uf, v, True, u, False)
+    _mv_into(Af, v, True, t, False)
+    _mv_into(Uf, t, True, w, False)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _probe_back(Uf, Af, s1, s2, ra, rb):
+    """One half's ``R v`` back in the design's coordinates: ``rb = A_f U_f s1 + U_f s2`` (``ra`` scratch)."""
+    _mv_into(Uf, s1, False, ra, False)
+    _mv_into(Af, ra, False, rb, False)
+    _mv_into(Uf, s2, False, rb, True)
+
+
 @njit(cache=True, nogil=True)
 def _relative_residual(Afe, Ufe, Xee, Afo, Ufo, Xoo, Xeo, Qee, Qoo, Qeo, probe):
     """Relative Lyapunov residual of the filtered covariance in the even/odd basis, by probe vectors.
@@ -820,22 +798,16 @@ def _relative_residual(Afe, Ufe, Xee, Afo, Ufo, Xoo, Xeo, Qee, Qoo, Qeo, probe):
         ve = probe[k, :ne]
         vo = probe[k, ne:ne + no]
         # R v = A_f U_f (X' u) + U_f (X' w + Q' u), u = U_f^T v, w = U_f^T A_f^T v (both halves at once)
-        _mv_into(Ufe, ve, True, ue, False)
-        _mv_into(Afe, ve, True, te, False)
-        _mv_into(Ufe, te, True, we, False)
+        _probe_coords(Ufe, Afe, ve, ue, te, we)
         _mv_into(Xee, ue, False, s1, False)
         _mv_into(Xee, we, False, s2, False)
         _mv_into(Qee, ue, False, s2, True)
         if no > 0:
-            _mv_into(Ufo, vo, True, uo, False)
-            _mv_into(Afo, vo, True, to, False)
-            _mv_into(Ufo, to, True, wo, False)
+            _probe_coords(Ufo, Afo, vo, uo, to, wo)
             _mv_into(Xeo, uo, False, s1, True)
             _mv_into(Xeo, wo, False, s2, True)
             _mv_into(Qeo, uo, False, s2, True)
-        _mv_into(Ufe, s1, False, ra, False)
-        _mv_into(Afe, ra, False, rb, False)
-        _mv_into(Ufe, s2, False, rb, True)
+        _probe_back(Ufe, Afe, s1, s2, ra, rb)
         num = _sq(rb)
         if no > 0:
             _mv_into(Xeo, ue, True, t1, False)
@@ -844,9 +816,7 @@ def _relative_residual(Afe, Ufe, Xee, Afo, Ufo, Xoo, Xeo, Qee, Qoo, Qeo, probe):
             _mv_into(Xoo, wo, False, t2, True)
             _mv_into(Qeo, ue, True, t2, True)
             _mv_into(Qoo, uo, False, t2, True)
-            _mv_into(Ufo, t1, False, qa, False)
-            _mv_into(Afo, qa, False, qb, False)
-            _mv_into(Ufo, t2, False, qb, True)
+            _probe_back(Ufo, Afo, t1, t2, qa, qb)
             num += _sq(qb)
         rel = np.sqrt(num / (_sq(ve) + _sq(vo))) / den
         if not (rel <= worst):
@@ -1095,20 +1065,8 @@ def _half_bound(P, S, g, Wm, pair, modal, z, n, work, term):
     u = work[n:2 * n]
     _deviation_map(P, S, z, n, e, u)
     if modal > 0:
-        top = 0.0
-        for j in range(n):
-            if pair[j] == 1:
-                u[j] = np.sqrt(u[j] * u[j] + u[j + 1] * u[j + 1])
-                u[j + 1] = 0.0
-            elif pair[j] == 0:
-                u[j] = abs(u[j])
-            if u[j] > top:
-                top = u[j]
         for o in range(term.shape[0]):
-            acc = 0.0
-            for j in range(n):
-                acc += Wm[o, j] * u[j]
-            term[o] = acc + g[o] * top
+            term[o] = _modal_bound(Wm, pair, g, u, n, o)
         return
     V = 0.0
     for i in range(n):
