@@ -480,7 +480,7 @@ def _tape_plan(key, leaf_pats, shapes, ny, K, E, S):
         consts[0] = 1.0
         for (off, pat), (vals, _) in zip(kslot, (K, E, S)):
             consts[off:off + pat.flat.size] = vals[0]
-        return (tape.width, np.asarray(leaf_off, dtype=np.int64), consts, t1, t2, seg, slots,
+        return (np.asarray(leaf_off, dtype=np.int64), consts, t1, t2, seg, slots,
                 [(off + np.arange(p.flat.size, dtype=np.int64), p) for off, p in outs])
     return _plan(("tape", key, tuple(leaf_pats)), make)
 
@@ -508,7 +508,7 @@ def _connect_sparse(blocks, connections, inputs, outputs) -> SSBatch | None:
     tape = _tape_plan(key, [pt for _, pt in leaves], shapes, NY, K, E, S)
     if tape is None:
         return None
-    width, leaf_off, consts, t1, t2, seg, slots, outs = tape
+    leaf_off, consts, t1, t2, seg, slots, outs = tape
     many = [v.shape[0] == P and P > 1 for v, _ in leaves]
     vp = [v for (v, _), k in zip(leaves, many) if k]
     leaf_p = np.ascontiguousarray(np.concatenate(vp, axis=1) if vp else np.zeros((P, 0)))
@@ -519,7 +519,7 @@ def _connect_sparse(blocks, connections, inputs, outputs) -> SSBatch | None:
         if not k:
             consts[leaf_off[i]:leaf_off[i] + v.shape[1]] = v[0]
     dense = [np.zeros((P, int(np.prod(pat.shape)))) for _, pat in outs]
-    _run_tape(leaf_p, pos_p.astype(np.int64), consts, t1, t2, seg, slots,
+    _run_tape(leaf_p, pos_p, consts, t1, t2, seg, slots,
               dense[0], outs[0][1].flat, outs[0][0], dense[1], outs[1][1].flat, outs[1][0],
               dense[2], outs[2][1].flat, outs[2][0], dense[3], outs[3][1].flat, outs[3][0])
     names = (sum((b.states for b in blocks), ()), tuple(ext), tuple(outputs))

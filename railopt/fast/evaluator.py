@@ -216,7 +216,7 @@ def _run(A, B, Cs, Cg, basis: Basis, track: Track, tau, dt, acc, ksteps, integra
     last_run["modal_bound"] = last_run.get("modal_bound", 0) + int(((kind_e > 0) & (kind_o > 0))[good].sum())
     last_run["modal_steps"] = last_run.get("modal_steps", 0) + int(((kind_e == 2) & (kind_o == 2))[good].sum())
     last_run["gradient_steps"] = last_run.get("gradient_steps", 0) + int(steps.sum())
-    last_run["gradient_steps_full"] = last_run.get("gradient_steps_full", 0) + int((info == kernels.OK).sum()) * acc.shape[0]
+    last_run["gradient_steps_full"] = last_run.get("gradient_steps_full", 0) + int(good.sum()) * acc.shape[0]
     return Y, info, peaks
 
 

@@ -43,7 +43,6 @@ import math
 import os
 import platform
 import signal
-import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -630,12 +629,11 @@ def run_study(study: Study, *, resume: bool = False, force: bool = False, progre
             try:
                 while algorithm.has_next():
                     algorithm.next()
-            finally:
-                if sys.exc_info()[0] is None:
+            except BaseException:                   # the error in flight wins; the last write still completes
+                with contextlib.suppress(StudyError):
                     recorder.flush()
-                else:                               # the error in flight wins; the last write still completes
-                    with contextlib.suppress(StudyError):
-                        recorder.flush()
+                raise
+            recorder.flush()
         except Interrupted:
             if recorder.progress:
                 recorder.progress.close()
