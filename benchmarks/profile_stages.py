@@ -183,7 +183,7 @@ def profile_run(path: Path) -> None:
     rows = [("evaluator in the generation loop", spent["loop evaluator"]),
             ("pymoo's generation loop, less evaluator and callback",
              spent["loop"] - spent["callback"] - spent["loop evaluator"]),
-            ("callback: history, checkpoint (serialised here)", spent["callback"]),
+            ("callback: history row, checkpoint to its writer", spent["callback"]),
             ("after the loop: front (re-evaluated), criteria, files", wall - spent["loop"]),
             ("  of which the evaluator", ev - spent["loop evaluator"])]
     for label, v in rows:

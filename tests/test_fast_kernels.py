@@ -139,3 +139,26 @@ def test_covariance_rows_equal_the_dense_product():
     assert np.abs(Y - C @ X @ C.T).max() <= 1e-13 * np.abs(Y).max()
     Y0 = kernels._covariance_rows(Ce, np.zeros((p, 0)), X[:ne, :ne].copy(), np.zeros((ne, 0)), np.zeros((0, 0)))
     assert np.abs(Y0 - Ce @ X[:ne, :ne] @ Ce.T).max() <= 1e-13 * np.abs(Y0).max()
+
+
+def test_freed_memory_stays_in_the_heap():
+    """After the fast evaluator's import, a freed 40 MB block is kept for the next call (glibc only)."""
+    import ctypes
+
+    import railopt.fast.evaluator  # noqa: F401  (sets the thresholds)
+    from railopt.fast import heap
+    if not heap.keep_freed_memory():
+        pytest.skip("not glibc, or turned off by RAILOPT_KEEP_FREED_MEMORY")
+
+    class MallInfo2(ctypes.Structure):
+        _fields_ = [(n, ctypes.c_size_t) for n in ("arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks",
+                                                     "fsmblks", "uordblks", "fordblks", "keepcost")]
+    libc = ctypes.CDLL("libc.so.6")
+    libc.mallinfo2.restype = MallInfo2
+    before = libc.mallinfo2()
+    a = np.ones(40 << 17)                       # 40 MB: above glibc's default mmap threshold
+    during = libc.mallinfo2()
+    del a
+    after = libc.mallinfo2()
+    assert during.hblkhd - before.hblkhd < (40 << 20)      # not a separate mmap
+    assert after.fordblks >= (40 << 20)                     # freed, and still in the heap

@@ -26,6 +26,8 @@ same time grid), organised for speed:
   vectors, in the balanced coordinates of the design) and a finite output
   covariance: a design that fails is handed back to the caller for the
   reference route, never returned as a number;
+* freed memory kept in the process heap (:mod:`.heap`), so the per-call
+  arrays are not page-faulted in again on every call;
 * the mirror and its bases found once per set of state names (and verified
   design by design every time); delays may differ per design (one kernel call
   per distinct set).
@@ -42,6 +44,7 @@ from ..analysis.stochastic import RESIDUAL_TOL
 from ..linear import SSBatch
 from ..track import Track, gradient_accel, noise_intensity
 from . import kernels
+from .heap import keep_freed_memory
 from .symmetry import Basis, Mirror, find_mirror, identity_basis, mirror_basis, mirror_residual_compiled
 
 __all__ = ["fast_stats", "SYMMETRY_TOL", "THREADS", "pool", "last_run"]
@@ -61,6 +64,7 @@ _PROBES = np.random.default_rng(20130).standard_normal((2, 512))
 THREADS = threads_from_env(len(os.sched_getaffinity(0)))
 _POOL: ThreadPoolExecutor | None = None
 _POOL_PID = 0
+keep_freed_memory()     # the per-call arrays reused from the heap, not faulted in again (.heap)
 
 #: diagnostics of the last call (designs per route), for tests and the benchmark
 last_run: dict = {}

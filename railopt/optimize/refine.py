@@ -70,6 +70,7 @@ import numpy as np
 import pandas as pd
 from pymoo.core.problem import Problem
 
+from .population import fast_population_access
 from .problem import Bound, constraint_matrix, feasible_rows, objective_matrix
 
 __all__ = ["RefineBudget", "RefineResult", "refine", "refine_many", "side_by_side", "Batcher", "components",
@@ -197,8 +198,9 @@ def _de_stage(evaluate: Evaluate, xl, xu, objective, bounds, penalty_last, Z0, b
     problem = _DEProblem(evaluate, xl, xu, objective, bounds, penalty_last, counter)
     algo = DE(pop_size=n, sampling=init, variant="DE/rand/1/bin", CR=0.9, F=0.6, jitter=False)
     algo.setup(problem, termination=("n_gen", max(1, budget.gens)), seed=seed, verbose=False)
-    while algo.has_next():
-        algo.next()
+    with fast_population_access():
+        while algo.has_next():
+            algo.next()
     Z = np.asarray(algo.pop.get("X"), float)
     return Z, np.asarray(algo.pop.get("F"), float)[:, 0]
 

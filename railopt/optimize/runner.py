@@ -11,8 +11,8 @@ arrays — the surviving population's X, F, G, CV and its per-individual
 survival data (rank, crowding) — with the algorithm's random generator state,
 generation and evaluation counters in ``<out>/checkpoint.npz`` (never pymoo's
 ``save_history``, which deep-copies the algorithm each generation).  The
-file is serialised in the callback and written (temporary file, fsync,
-rename) on a background thread while the next generation runs; each write
+file is serialised and written (temporary file, fsync, rename) on a
+background thread while the next generation runs; each write
 waits for the one before, and the run waits for the last before it ends,
 stops or is killed by the test hook.
 ``resume=True`` rebuilds the algorithm from it, so an interrupted run continues
@@ -62,6 +62,7 @@ from ..rundir import RunFolder, RunFolderError
 from ..rundir import oserror as rundir_oserror
 from ..study import Study, StudyError
 from . import criteria as crit
+from .population import fast_population_access
 from .problem import StudyProblem, decode, encode, evaluate_chunk
 from .references import Reference, check_reference_paths, fs0_reference, passive_reference, s0_reference
 from .references import results_root as results_root_of
@@ -248,6 +249,12 @@ def _writer() -> ThreadPoolExecutor:
     return _WRITER
 
 
+def _write_checkpoint(path: Path, arrays: dict[str, np.ndarray], meta: dict) -> Path:
+    """Serialise and write one checkpoint (on the writer thread; the arrays and meta are this generation's own
+    copies)."""
+    return rs.atomic_write(path, rs.checkpoint_bytes(arrays, meta))
+
+
 class Recorder(Callback):
     """After each generation: a compact history row, the checkpoint, the progress line."""
 
@@ -286,9 +293,8 @@ class Recorder(Callback):
                     "rng": algorithm.random_state.bit_generator.state, "run_id": self.folder.run_id}
             hist = {f"hist_{k}": np.array([h[k] for h in self.history], dtype=float) for k in row}
             self.folder.mark_written()
-            data = rs.checkpoint_bytes({**arrays, **hist}, meta)
             self.flush()
-            self._pending = _writer().submit(rs.atomic_write, self.folder.checkpoint, data)
+            self._pending = _writer().submit(_write_checkpoint, self.folder.checkpoint, {**arrays, **hist}, meta)
             if g >= self.study.optimizer.gens:      # the last one before the progress line and the results
                 self.flush()
         if self.progress:
@@ -627,8 +633,9 @@ def run_study(study: Study, *, resume: bool = False, force: bool = False, progre
             problem.n_evaluated = int(state[1]["n_eval"])
         try:
             try:
-                while algorithm.has_next():
-                    algorithm.next()
+                with fast_population_access():
+                    while algorithm.has_next():
+                        algorithm.next()
             except BaseException:                   # the error in flight wins; the last write still completes
                 with contextlib.suppress(StudyError):
                     recorder.flush()
