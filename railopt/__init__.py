@@ -10,6 +10,21 @@ for _var in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 __version__ = "0.1.0"
 
+
+def one_blas_thread():
+    """Context in which every loaded BLAS library runs on one thread (threadpoolctl), whatever was imported first.
+
+    The environment setting above only reaches a BLAS loaded after railopt; a
+    session that imported SciPy first keeps SciPy's OpenBLAS on every core, and
+    the criterion refinement (SLSQP) then lands on other digits: refined picks
+    1e-7 apart in the parameters between 1 and 2 OpenBLAS threads, on the
+    same machine and seed.  :func:`railopt.optimize.runner.run_study` runs
+    inside this context, so a study gives the command line's answer from any
+    session; outside it the session's own setting is untouched.
+    """
+    from threadpoolctl import threadpool_limits
+    return threadpool_limits(limits=1, user_api="blas")
+
 #: most worker threads ``RAILOPT_THREADS`` may ask for
 MAX_THREADS = 1024
 

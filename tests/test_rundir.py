@@ -90,6 +90,21 @@ def test_sigkill_after_each_generation_then_resume_gives_the_same_front(tmp_path
     assert not list(out.glob(".*.tmp")) and not list(out.glob(".staging-*"))
 
 
+def test_same_result_files_when_scipy_was_imported_before_railopt(tmp_path):
+    """A session that loaded SciPy (and its OpenBLAS, on every core) before railopt gets the command line's
+    front and criterion picks: the refinement runs on one BLAS thread either way (railopt.one_blas_thread)."""
+    plain, first = tmp_path / "plain", tmp_path / "scipy_first"
+    assert cli(ARGS + ["--out", str(plain)]).returncode == 0
+    code = ("import scipy.optimize, scipy.linalg, sys; from railopt.cli import main; "
+            f"sys.argv = ['railopt', *{ARGS + ['--out', str(first)]!r}]; main()")
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+                                                             "OMP_NUM_THREADS")}
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr
+    for name in ("front.csv", "criteria.csv"):
+        assert (first / name).read_bytes() == (plain / name).read_bytes(), name
+
+
 @pytest.mark.parametrize("kill", ["staged", "0", "1", "2", "3", "4"])
 def test_kill_during_the_final_writes_leaves_the_old_or_the_new_run(tmp_path, kill):
     out = tmp_path / "c"

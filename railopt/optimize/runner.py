@@ -55,6 +55,7 @@ from pymoo.core.callback import Callback
 from pymoo.core.population import Population
 from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
+from .. import one_blas_thread
 from .. import results as rs
 from ..distributed import open_client
 from ..evaluator import evaluate_study
@@ -591,6 +592,7 @@ def run_study(study: Study, *, resume: bool = False, force: bool = False, progre
     root = results_root_of(study, results_root)
     stack = contextlib.ExitStack()
     with stack:
+        stack.enter_context(one_blas_thread())      # the same answer whatever the session imported first
         folder = stack.enter_context(_locked(study, out, resume, force))
         ckpt = folder.checkpoint
         state = _load_state(study, folder, log) if resume else None
