@@ -290,7 +290,7 @@ def _pattern(shape, flat) -> _Pattern:
 def _leaf(M: np.ndarray):
     """``(values (rows, nnz), pattern)`` of a batched array, non-zero in any design (NaN counts as non-zero)."""
     flat = M.reshape(M.shape[0], -1)
-    nz = np.flatnonzero(np.any(flat != 0, axis=0))
+    nz = flat.any(axis=0).nonzero()[0]          # NaN is true, -0.0 false, as for ``!= 0``
     return flat[:, nz], _pattern(M.shape[1:], nz)
 
 

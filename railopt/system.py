@@ -73,10 +73,19 @@ def _population(values: Mapping[str, np.ndarray]) -> int:
 
 
 def as_arrays(values: Mapping[str, float | np.ndarray], P: int | None = None) -> dict[str, np.ndarray]:
-    """Broadcast every value to an array ``(P,)``."""
+    """Broadcast every value to an array ``(P,)`` of its own (a 2-D value is kept as it is)."""
     P = P or _population(values)
-    return {k: np.broadcast_to(np.asarray(v, dtype=float), (P,)).copy() if np.ndim(v) <= 1 else np.asarray(v)
-            for k, v in values.items()}
+    out = {}
+    for k, v in values.items():
+        if isinstance(v, float):
+            out[k] = np.full(P, v)
+        elif isinstance(v, np.ndarray) and v.shape == (P,) and v.dtype == np.float64:
+            out[k] = v.copy()
+        elif np.ndim(v) <= 1:
+            out[k] = np.broadcast_to(np.asarray(v, dtype=float), (P,)).copy()
+        else:
+            out[k] = np.asarray(v)
+    return out
 
 
 def _is_arrays(values: Mapping[str, np.ndarray]) -> bool:
