@@ -44,7 +44,6 @@ reference (:func:`railopt.analysis.stochastic.lyapunov`).
 """
 from __future__ import annotations
 
-import os
 import time
 from functools import partial
 from typing import Mapping
@@ -52,6 +51,7 @@ from typing import Mapping
 import numpy as np
 import pandas as pd
 
+from . import env_off
 from .analysis import gradient, ride, stochastic
 from .analysis.indices import (COVARIANCE_PAIRS, GRADIENT_OUTPUTS, STOCHASTIC_OUTPUTS, indices_from_stats,
                                sampling_errors)
@@ -80,7 +80,7 @@ EVAL_STATS = {"calls": 0, "designs": 0, "seconds": 0.0}
 
 
 def _fast_enabled() -> bool:
-    return os.environ.get("RAILOPT_FAST", "1") not in ("0", "false", "no", "off")
+    return not env_off("RAILOPT_FAST")
 
 
 # -- the routes: one signature -----------------------------------------------------------------

@@ -1,4 +1,6 @@
 """railopt.optimize.population: the one-lookup ``Population.get`` returns what pymoo's returns."""
+import contextlib
+
 import numpy as np
 import pytest
 from pymoo.algorithms.moo.nsga2 import NSGA2
@@ -22,7 +24,7 @@ class _Constrained(Problem):
 def _run(gens: int, fast: bool):
     algo = NSGA2(pop_size=40, eliminate_duplicates=True)
     algo.setup(_Constrained(), termination=("n_gen", gens), seed=7, verbose=False)
-    ctx = fp.fast_population_access() if fast else np.errstate()
+    ctx = fp.fast_population_access() if fast else contextlib.nullcontext()
     with ctx:
         while algo.has_next():
             algo.next()

@@ -4,10 +4,11 @@ Every evaluation allocates its closed-loop matrices and kernel work arrays
 afresh (about 1.5 MB per connect at 100 designs, tens of MB at 2048).  glibc
 serves blocks above ``M_MMAP_THRESHOLD`` by ``mmap`` and returns them to the
 system on ``free``, and trims the heap above ``M_TRIM_THRESHOLD``; the next
-call then takes a page fault on each 4 KiB page it first touches.  At 100
-designs that was about a millisecond of a 4-6 ms closed-loop build; measured
-side by side in one process (alternating settings, median of paired runs) a
-whole evaluation took 0.83-0.91 of the time with the heap kept.
+call then takes a page fault on each 4 KiB page it first touches (inside a
+closed-loop build at 100 designs the compiled tape took 1.5 ms against
+0.18 ms on warm buffers).  Measured in separate processes, alternating,
+against glibc's own defaults: ``build`` at 1000 designs 30-44 ms -> 15-19 ms;
+at 100 designs no difference above the host's noise.
 
 :func:`keep_freed_memory` raises both glibc thresholds (``mallopt``) once per
 process: blocks up to :data:`MMAP_THRESHOLD` come from the heap, and up to
@@ -18,8 +19,8 @@ glibc it does nothing; ``RAILOPT_KEEP_FREED_MEMORY=0`` turns it off.
 from __future__ import annotations
 
 import ctypes
-import ctypes.util
-import os
+
+from .. import env_off
 
 __all__ = ["keep_freed_memory", "MMAP_THRESHOLD", "TRIM_THRESHOLD"]
 
@@ -37,11 +38,10 @@ def keep_freed_memory() -> bool:
     if _DONE is not None:
         return _DONE
     _DONE = False
-    if os.environ.get("RAILOPT_KEEP_FREED_MEMORY", "1").strip().lower() in ("0", "false", "no", "off"):
+    if env_off("RAILOPT_KEEP_FREED_MEMORY"):
         return False
     try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
-        mallopt = libc.mallopt
+        mallopt = ctypes.CDLL(None).mallopt     # the process's own symbols: libc's where it has one
     except (OSError, AttributeError):
         return False
     mallopt.argtypes, mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int

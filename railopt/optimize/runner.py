@@ -250,12 +250,6 @@ def _writer() -> ThreadPoolExecutor:
     return _WRITER
 
 
-def _write_checkpoint(path: Path, arrays: dict[str, np.ndarray], meta: dict) -> Path:
-    """Serialise and write one checkpoint (on the writer thread; the arrays and meta are this generation's own
-    copies)."""
-    return rs.atomic_write(path, rs.checkpoint_bytes(arrays, meta))
-
-
 class Recorder(Callback):
     """After each generation: a compact history row, the checkpoint, the progress line."""
 
@@ -295,7 +289,8 @@ class Recorder(Callback):
             hist = {f"hist_{k}": np.array([h[k] for h in self.history], dtype=float) for k in row}
             self.folder.mark_written()
             self.flush()
-            self._pending = _writer().submit(_write_checkpoint, self.folder.checkpoint, {**arrays, **hist}, meta)
+            # serialised and written on the writer thread: arrays and meta are this generation's own copies
+            self._pending = _writer().submit(rs.save_checkpoint, self.folder.checkpoint, {**arrays, **hist}, meta)
             if g >= self.study.optimizer.gens:      # the last one before the progress line and the results
                 self.flush()
         if self.progress:
