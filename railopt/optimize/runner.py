@@ -64,6 +64,7 @@ from ..rundir import oserror as rundir_oserror
 from ..study import Study, StudyError
 from . import criteria as crit
 from .population import fast_population_access
+from .nsga2 import make_nsga2
 from .problem import StudyProblem, decode, encode, evaluate_chunk
 from .references import Reference, check_reference_paths, fs0_reference, passive_reference, s0_reference
 from .references import results_root as results_root_of
@@ -90,15 +91,14 @@ class RunResult:
 
 
 def make_algorithm(study: Study):
-    """pymoo GA (single objective) or NSGA-II, duplicates eliminated."""
+    """pymoo GA (single objective) or NSGA-II (:func:`railopt.optimize.nsga2.make_nsga2`), duplicates eliminated."""
     if study.optimizer.algorithm == "ga":
         if len(study.objectives) != 1:
             raise StudyError(study.path, "optimizer.algorithm",
                              f"ga takes one objective, got {len(study.objectives)}; allowed: nsga2")
         from pymoo.algorithms.soo.nonconvex.ga import GA
         return GA(pop_size=study.optimizer.pop, eliminate_duplicates=True)
-    from pymoo.algorithms.moo.nsga2 import NSGA2
-    return NSGA2(pop_size=study.optimizer.pop, eliminate_duplicates=True)
+    return make_nsga2(study.optimizer.pop)
 
 
 def fingerprint(study: Study, penalty: float | None) -> str:

@@ -1,0 +1,135 @@
+"""ColumnNSGA2 against pymoo's own NSGA2: the same designs, survivors, survival data and random stream."""
+import numpy as np
+import pymoo
+import pytest
+from pymoo.algorithms.moo.nsga2 import NSGA2
+from pymoo.core.problem import Problem
+from pymoo.operators.mutation.pm import PM
+
+from railopt.optimize import nsga2 as col
+from railopt.optimize.nsga2 import ColumnNSGA2, make_nsga2, tournament_winners
+from railopt.optimize.population import fast_population_access
+
+pytestmark = pytest.mark.skipif(pymoo.__version__ not in col.VERIFIED_PYMOO,
+                                reason=f"ColumnNSGA2 reproduces pymoo {col.VERIFIED_PYMOO}, not {pymoo.__version__}")
+
+
+class Plateau(Problem):
+    """3 objectives with a rounded one (ties in rank and crowding), a constraint that is a step (many equal
+    violations) and a feasible region that the random start mostly misses; the last variable is fixed."""
+
+    def __init__(self, constrained=True, n_var=5):
+        xl, xu = np.zeros(n_var), np.ones(n_var)
+        xu[-1] = 0.0
+        super().__init__(n_var=n_var, n_obj=3, n_ieq_constr=3 if constrained else 0, xl=xl, xu=xu)
+        self.constrained = constrained
+
+    def _evaluate(self, X, out, *args, **kwargs):
+        out["F"] = np.column_stack([X[:, 0], (1 - X[:, 0]) * (1 + X[:, 1:].sum(1)), np.round(X[:, 2] + X[:, 3], 1)])
+        if self.constrained:
+            out["G"] = np.column_stack([np.where(X[:, 3] > 0.5, 1.0, -1.0), X[:, 1] - 0.05, X[:, 2] - 0.1])
+
+
+class Counting(ColumnNSGA2):
+    """Counts the mating rounds (more than one per generation: duplicates were eliminated and refilled)."""
+    rounds = 0
+
+    def _mate(self, c, n):
+        Counting.rounds += 1
+        return super()._mate(c, n)
+
+
+def _lockstep(cls_a, cls_b, problem, seed, pop, gens):
+    """Step two algorithms side by side and yield both after every generation."""
+    algs = [cls(pop_size=pop, eliminate_duplicates=True) for cls in (cls_a, cls_b)]
+    for a in algs:
+        a.setup(problem, termination=("n_gen", gens), seed=seed, verbose=False)
+    with fast_population_access():
+        while algs[0].has_next():
+            assert algs[1].has_next()
+            for a in algs:
+                a.next()
+            yield algs
+    assert not algs[1].has_next()
+
+
+def _data(pop, key):
+    return np.array([np.nan if v is None else v for v in pop.get(key)], dtype=float)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+@pytest.mark.parametrize("constrained", [True, False])
+def test_every_generation_equals_pymoo_nsga2(seed, constrained):
+    Counting.rounds = 0
+    infeasible_only = mixed = 0
+    n_gen = 0
+    for ref, new in _lockstep(NSGA2, Counting, Plateau(constrained), seed, pop=24, gens=25):
+        n_gen += 1
+        for key in ("X", "F", "CV", "G"):
+            assert np.array_equal(ref.pop.get(key), new.pop.get(key)), (n_gen, key)
+        for key in ("rank", "crowding"):
+            assert np.array_equal(_data(ref.pop, key), _data(new.pop, key), equal_nan=True), (n_gen, key)
+        assert ref.evaluator.n_eval == new.evaluator.n_eval
+        assert ref.random_state.bit_generator.state == new.random_state.bit_generator.state, n_gen
+        assert np.array_equal(ref.opt.get("X"), new.opt.get("X"))
+        feas = new.pop.get("FEAS")[:, 0]
+        infeasible_only += not feas.any()
+        mixed += feas.any() and not feas.all()
+    assert n_gen == 25
+    assert Counting.rounds > n_gen - 1, "no duplicate was ever refilled: the test does not reach that branch"
+    if constrained:
+        assert infeasible_only > 0 and mixed > 0, "the run never had an all-infeasible and a mixed population"
+
+
+def test_tournament_ties_draw_where_pymoo_draws():
+    """Equal violations, equal crowding (inf at the extremes) and mutual non-dominance all draw at random."""
+    from pymoo.algorithms.moo.nsga2 import binary_tournament
+    from pymoo.core.population import Population
+    rng = np.random.default_rng(3)
+    n = 12
+    F = rng.integers(0, 3, size=(n, 2)).astype(float)
+    CV = np.where(rng.random(n) < 0.5, 0.0, rng.integers(1, 3, size=n).astype(float))[:, None]
+    crowding = np.where(rng.random(n) < 0.3, np.inf, rng.integers(0, 2, size=n).astype(float))
+    pop = Population.new("X", np.zeros((n, 1)), "F", F, "CV", CV)
+    for ind, cd in zip(pop, crowding):
+        ind.set("rank", 0)
+        ind.set("crowding", cd)
+    P = rng.integers(0, n, size=(200, 2))
+
+    class Alg:
+        tournament_type = "comp_by_dom_and_crowding"
+        random_state = np.random.default_rng(11)
+    ref = binary_tournament(pop, P, Alg)
+    got = tournament_winners(P, F, CV, crowding, np.random.default_rng(11))
+    assert np.array_equal(ref, got)
+    assert Alg.random_state.bit_generator.state != np.random.default_rng(11).bit_generator.state, "no tie drawn"
+    rs = np.random.default_rng(11)
+    tournament_winners(P, F, CV, crowding, rs)
+    assert rs.bit_generator.state == Alg.random_state.bit_generator.state     # as many draws as pymoo
+
+
+def test_make_nsga2_uses_pymoo_class_outside_what_was_verified(monkeypatch):
+    assert type(make_nsga2(10)) is ColumnNSGA2
+    assert type(make_nsga2(10, mutation=PM(eta=5))) is ColumnNSGA2     # the same operators, other settings
+
+    class MyMutation(PM):
+        pass
+    assert type(make_nsga2(10, mutation=MyMutation())) is NSGA2        # an operator it was not checked with
+    assert type(make_nsga2(10, eliminate_duplicates=False)) is NSGA2
+    monkeypatch.setenv(col.SWITCH_ENV, "0")
+    assert type(make_nsga2(10)) is NSGA2
+    monkeypatch.delenv(col.SWITCH_ENV)
+    monkeypatch.setattr(col, "VERIFIED_PYMOO", ())
+    assert type(make_nsga2(10)) is NSGA2
+
+
+def test_study_run_gives_the_same_result_files_with_either_class(tmp_path, monkeypatch):
+    """A constrained modal_s4 run (the rundir test's settings) writes the same front and picks either way."""
+    from tests.test_rundir import study
+    from railopt.optimize.runner import run_study
+    out = {}
+    for flag in ("1", "0"):
+        monkeypatch.setenv(col.SWITCH_ENV, flag)
+        res = run_study(study(tmp_path, f"col{flag}", gens=5), progress=False)
+        out[flag] = {n: (res.out / n).read_bytes() for n in ("front.csv", "criteria.csv")}
+    assert out["1"] == out["0"]
