@@ -285,3 +285,25 @@ def test_default_criteria_on_a_weighted_study_hold_and_minimise_its_comfort_inde
     refined = by[("I", "refined")]
     if refined["met"]:
         assert refined[st.comfort_column] <= refined["target"]
+
+
+def test_boxed_polish_restarts_box_after_box_after_its_free_first_run(monkeypatch):
+    # the quadratic above from the far corner, every SLSQP run cut to 3 iterations (as when SLSQP stops early on
+    # a line-search failure): the boxed polish reaches the optimum only through its restarts.  Its first run is
+    # free (last = inf); inf - ftol * inf is NaN, which once made that run count as no improvement, so the boxed
+    # polish never restarted outside the trust mode.
+    import scipy.optimize as so
+
+    from railopt.optimize import refine as rf
+    real, runs = so.minimize, []
+
+    def capped(*args, options, **kw):
+        runs.append(options["maxiter"])
+        return real(*args, options={**options, "maxiter": min(options["maxiter"], 3)}, **kw)
+    monkeypatch.setattr(so, "minimize", capped)
+    ev = lambda Z: _table({"f": (Z[:, 0] - 2) ** 2 + (Z[:, 1] - 1) ** 2 + 0.1 * Z[:, 2] ** 2,
+                           "h": Z[:, 0] + Z[:, 1]})
+    z = rf._polish(ev, np.full(3, -3.0), np.full(3, 3.0), "f", [Bound("h", "max", 2.0)], np.array([-2.9, -2.9, 2.9]),
+                   RefineBudget(ftol=1e-14), {"evaluations": 0, "calls": 0}, boxed=True)
+    assert len(runs) > 1
+    np.testing.assert_allclose(z, [1.5, 0.5, 0.0], atol=1e-6)

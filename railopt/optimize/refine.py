@@ -407,7 +407,7 @@ def _polish(evaluate: Evaluate, xl, xu, objective: str, bounds: Sequence[Bound],
             last, x = track["imerit"], track["ibest"]
             continue
         improved = track["run"] < last - budget.ftol * max(abs(last), 1e-12)
-        if budget.trust and not np.isfinite(last):     # the first run: any finite end improves on nothing
+        if not np.isfinite(last):          # the first run: any finite end improves on nothing (inf - inf is NaN)
             improved = bool(np.isfinite(track["run"]))
         if left <= 0 or track["run_x"] is None or not improved:
             break
