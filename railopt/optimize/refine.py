@@ -126,7 +126,7 @@ def components(table: pd.DataFrame, column: str) -> np.ndarray:
     J3 = max_i (peak |F_ci| + 3 sigma_Fci) (Eq. 3.105-3.107), from ``J3c{i}_kN`` (``J3ac{i}_kN`` applied).
     """
     if column == "J1sup_pct_g" and all(c in table for c in ("J1L_pct_g", "J1M_pct_g", "J1T_pct_g")):
-        return table[["J1L_pct_g", "J1M_pct_g", "J1T_pct_g"]].to_numpy(float)
+        return _columns(table, ["J1L_pct_g", "J1M_pct_g", "J1T_pct_g"])
     if column == "J2_cm" and all(c in table for c in ("peakD1_mm", "sigmaD1_mm", "peakD2_mm", "sigmaD2_mm")):
         d = [(table[f"peakD{i}_mm"].to_numpy(float) + 3 * table[f"sigmaD{i}_mm"].to_numpy(float)) / 10.0
              for i in (1, 2)]
@@ -135,8 +135,13 @@ def components(table: pd.DataFrame, column: str) -> np.ndarray:
         if column == f"{name}_kN" or (name == "J3c" and column == "J3_kN"):
             parts = [f"{name}1_kN", f"{name}2_kN"]
             if all(c in table for c in parts):
-                return table[parts].to_numpy(float)
-    return table[[column]].to_numpy(float)
+                return _columns(table, parts)
+    return _columns(table, [column])
+
+
+def _columns(table: pd.DataFrame, names: Sequence[str]) -> np.ndarray:
+    """``table[names].to_numpy(float)``, column by column (pandas 3 selects a list of columns 5x slower)."""
+    return np.column_stack([table[c].to_numpy(float) for c in names])
 
 
 class _DEProblem(Problem):
@@ -288,7 +293,16 @@ def _polish(evaluate: Evaluate, xl, xu, objective: str, bounds: Sequence[Bound],
     epi = f0.size > 1
     k = len(u0)
 
+    last_parts: list = [None, None]
+
     def parts(x):
+        """:func:`_parts` of ``x``, once per iterate (SLSQP asks fun, jac, cons and cons_jac at each)."""
+        key = np.asarray(x, float).tobytes()
+        if last_parts[0] != key:
+            last_parts[:] = [key, _parts(x)]
+        return last_parts[1]
+
+    def _parts(x):
         """Values at the centre and gradients: objective comps (m), constraint rows (each >= 0)."""
         u = x[:k]
         table, steps = st.at(u)
