@@ -192,7 +192,7 @@ def _best(table: pd.DataFrame, objective: str, bounds: Sequence[Bound], slack: f
 def _de_stage(evaluate: Evaluate, xl, xu, objective, bounds, penalty_last, Z0, budget: RefineBudget, seed: int,
               counter: dict) -> tuple[np.ndarray, np.ndarray]:
     """Differential evolution from ``Z0``; returns the final population's (Z, and its row order is unused)."""
-    from pymoo.algorithms.soo.nonconvex.de import DE
+    from .de import make_de
     rng = np.random.default_rng(seed)
     Z0 = np.clip(np.atleast_2d(np.asarray(Z0, float)), xl, xu) if Z0 is not None and len(Z0) else np.zeros((0, len(xl)))
     n = max(budget.pop, 8)
@@ -201,7 +201,7 @@ def _de_stage(evaluate: Evaluate, xl, xu, objective, bounds, penalty_last, Z0, b
     pad = xl + rng.random((n - len(Z0), len(xl))) * (xu - xl)
     init = np.vstack([Z0, pad])
     problem = _DEProblem(evaluate, xl, xu, objective, bounds, penalty_last, counter)
-    algo = DE(pop_size=n, sampling=init, variant="DE/rand/1/bin", CR=0.9, F=0.6, jitter=False)
+    algo = make_de(pop_size=n, sampling=init, variant="DE/rand/1/bin", CR=0.9, F=0.6, jitter=False)
     algo.setup(problem, termination=("n_gen", max(1, budget.gens)), seed=seed, verbose=False)
     with fast_population_access():
         while algo.has_next():
