@@ -59,11 +59,17 @@ class ColumnDE(DE):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._cols: dict | None = None
+        self._fresh: Population | None = None
 
     @staticmethod
-    def _read(pop: Population) -> dict:
-        X, F, CV, FEAS = pop.get("X", "F", "CV", "FEAS")
+    def _read(pop: Population, fresh: bool = False) -> dict:
+        """Columns of ``pop`` (``fresh``: trials this class made, just evaluated: violations at once)."""
         n = len(pop)
+        if fresh:
+            X, F = pop.get("X", "F")
+            CV, FEAS = nsga2.fresh_violation(pop)
+        else:
+            X, F, CV, FEAS = pop.get("X", "F", "CV", "FEAS")
         return {"pop": pop, "n": n, "X": np.asarray(X, float).reshape(n, -1), "F": np.asarray(F, float).reshape(n, -1),
                 "CV": np.asarray(CV, float).reshape(n, -1), "FEAS": np.asarray(FEAS, bool).reshape(n, -1)}
 
@@ -116,11 +122,13 @@ class ColumnDE(DE):
             trial = trial[index]
         infills = Population.new("X", trial)
         infills.set("index", index)
+        self._fresh = infills
         return infills
 
     def _advance(self, infills=None, **kwargs):
         assert infills is not None, "DE uses the ask-and-tell interface: infills must be provided"
-        c, o = self._columns(), self._read(infills)
+        c, o = self._columns(), self._read(infills, fresh=infills is self._fresh)
+        self._fresh = None
         I = np.asarray(infills.get("index"), dtype=int)  # noqa: E741
         pF, pCV, pfe = c["F"][I], c["CV"][I], c["FEAS"][I]
         oF, oCV, ofe = o["F"], o["CV"], o["FEAS"]

@@ -49,7 +49,7 @@ from pymoo.util.randomized_argsort import randomized_argsort
 
 from .. import env_off
 
-__all__ = ["ColumnNSGA2", "make_nsga2", "VERIFIED_PYMOO", "tournament_winners"]
+__all__ = ["ColumnNSGA2", "make_nsga2", "VERIFIED_PYMOO", "tournament_winners", "fresh_violation"]
 
 #: pymoo versions whose NSGA-II glue this module reproduces (checked by tests/test_nsga2.py)
 VERIFIED_PYMOO = ("0.6.2",)
@@ -59,6 +59,24 @@ SWITCH_ENV = "RAILOPT_COLUMN_NSGA2"
 def _float_or_nan(values) -> np.ndarray:
     """Survival data as floats, NaN where pymoo left it unset (``None``)."""
     return np.array([np.nan if v is None else v for v in values], dtype=float)
+
+
+def fresh_violation(pop: Population) -> tuple[np.ndarray, np.ndarray]:
+    """``CV`` and ``FEAS`` of just-evaluated individuals made by ``Population.new`` (pymoo's default
+    configuration), for all at once, and cached on them as their ``CV`` property caches it.
+
+    ``Individual.CV`` is ``calc_cv(G, H)``: the sum of ``max(0, g)`` over the inequality constraints plus
+    the sum of ``max(0, |h| - 1e-4)`` over the equality constraints; here the same sums run row by row
+    along the contiguous axis, so the values are pymoo's to the bit (the lockstep tests compare them).
+    """
+    n = len(pop)
+    G, H = pop.get("G", "H")
+    G, H = np.asarray(G, float).reshape(n, -1), np.asarray(H, float).reshape(n, -1)
+    ieq = np.sum(np.maximum(0.0, G - 0.0), axis=1) if G.shape[1] else np.zeros(n)
+    eq = np.sum(np.maximum(0.0, np.abs(H) - 1e-4), axis=1) if H.shape[1] else 0.0
+    CV = (ieq + eq)[:, None]
+    pop.set("CV", CV)
+    return CV, CV[:, 0] <= 0.0
 
 
 def tournament_winners(P: np.ndarray, F: np.ndarray, CV: np.ndarray, crowding: np.ndarray,
@@ -98,16 +116,24 @@ class ColumnNSGA2(NSGA2):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._cols: dict | None = None
+        self._fresh: Population | None = None
 
     # -- columns -------------------------------------------------------------------------------
     @staticmethod
-    def _read(pop: Population) -> dict:
-        """The columns the generation needs, read once from a population's individuals."""
-        X, F, CV, FEAS, cd = pop.get("X", "F", "CV", "FEAS", "crowding")
+    def _read(pop: Population, fresh: bool = False) -> dict:
+        """The columns the generation needs, read once from a population's individuals (``fresh``: offspring
+        this class made and pymoo has just evaluated, whose violations are computed at once)."""
         n = len(pop)
+        if fresh:
+            X, F = pop.get("X", "F")
+            CV, FEAS = fresh_violation(pop)
+            cd = np.full(n, np.nan)
+        else:
+            X, F, CV, FEAS, cd = pop.get("X", "F", "CV", "FEAS", "crowding")
+            CV, FEAS, cd = np.asarray(CV, float).reshape(n, -1), np.asarray(FEAS, bool).reshape(n, -1)[:, 0], \
+                _float_or_nan(cd)
         return {"pop": pop, "X": np.asarray(X, float).reshape(n, -1), "F": np.asarray(F, float).reshape(n, -1),
-                "CV": np.asarray(CV, float).reshape(n, -1), "FEAS": np.asarray(FEAS, bool).reshape(n, -1)[:, 0],
-                "crowding": _float_or_nan(cd)}
+                "CV": CV, "FEAS": FEAS, "crowding": cd}
 
     def _columns(self) -> dict:
         """Columns of ``self.pop`` (re-read when the population was replaced, e.g. by a restore)."""
@@ -186,7 +212,8 @@ class ColumnNSGA2(NSGA2):
         if len(off) == 0:
             self.termination.force_termination = True
             return None
-        return Population.new("X", off)
+        self._fresh = Population.new("X", off)
+        return self._fresh
 
     # -- survival: pymoo's Survival.do + RankAndCrowding._do ------------------------------------------
     def _rank_and_crowding(self, pop: Population, idx: np.ndarray, F: np.ndarray, n_survive: int,
@@ -241,7 +268,8 @@ class ColumnNSGA2(NSGA2):
         if infills is None:
             self._survive(self.pop, c, self.pop_size)
             return
-        o = self._read(infills)
+        o = self._read(infills, fresh=infills is self._fresh)
+        self._fresh = None
         pop = Population.merge(self.pop, infills)
         both = {k: np.concatenate([c[k], o[k]]) for k in ("X", "F", "CV", "FEAS", "crowding")}
         self._survive(pop, both, self.pop_size)
