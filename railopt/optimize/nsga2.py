@@ -7,7 +7,7 @@ those objects one individual at a time (selection: ``CV``, ``F``, rank and
 crowding per tournament; crossover: ``X`` per parent; mutation and
 duplicate elimination: ``X``; survival: ``F``, ``CV``, ``FEAS``).  At
 population 100 that glue costs 8-12 ms a generation, a third of a
-``railopt run`` (issue 16).
+``railopt run``.
 
 :class:`ColumnNSGA2` is that algorithm with its two generation steps,
 ``_infill`` (tournament, SBX, polynomial mutation, duplicate elimination,
