@@ -5,7 +5,6 @@ import pytest
 from pymoo.algorithms.soo.nonconvex.de import DE
 from pymoo.core.problem import Problem
 
-from railopt.optimize import de as cde
 from railopt.optimize import nsga2
 from railopt.optimize.de import ColumnDE, make_de
 from railopt.optimize.population import fast_population_access
@@ -35,13 +34,13 @@ class Steps(Problem):
 @pytest.mark.parametrize("constrained", [True, False])
 def test_every_generation_equals_pymoo_de(seed, constrained, monkeypatch):
     found = []
-    real = cde._equal_rows
+    real = nsga2.duplicate_rows
 
-    def counting(X, other):
-        out = real(X, other)
+    def counting(X, other, epsilon):
+        out = real(X, other, epsilon)
         found.append(int(out.sum()))
         return out
-    monkeypatch.setattr(cde, "_equal_rows", counting)
+    monkeypatch.setattr(nsga2, "duplicate_rows", counting)
     init = np.random.default_rng(seed).random((20, 6)) * np.array([1, 1, 1, 1, 0, 0])
     algs = [cls(pop_size=20, sampling=init, **SETTINGS) for cls in (DE, ColumnDE)]
     for a in algs:

@@ -34,7 +34,7 @@ from pymoo.operators.crossover.binx import mut_binomial
 from pymoo.operators.mutation.pm import PM
 from pymoo.operators.repair.bounds_repair import repair_random_init
 from pymoo.operators.selection.rnd import fast_fill_random
-from pymoo.util.misc import cdist, where_is_what
+from pymoo.util.misc import where_is_what
 
 from .. import env_off
 from . import nsga2
@@ -42,41 +42,14 @@ from . import nsga2
 __all__ = ["ColumnDE", "make_de"]
 
 
-def _equal_rows(X: np.ndarray, other: np.ndarray | None) -> np.ndarray:
-    """``DefaultDuplicateElimination(epsilon=0)._do``: rows of X at distance 0 from an earlier row / ``other``."""
-    if other is None:
-        D = cdist(X, X)
-        D[np.triu_indices(len(X))] = np.inf
-    else:
-        D = cdist(X, other)
-    D[np.isnan(D)] = np.inf
-    return np.any(D <= 0.0, axis=1)
-
-
-class ColumnDE(DE):
+class ColumnDE(nsga2.ColumnState, DE):
     """Differential evolution whose generation runs on arrays (pymoo 0.6.2's draws, trials and replacements)."""
-
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        self._cols: dict | None = None
-        self._fresh: Population | None = None
 
     @staticmethod
     def _read(pop: Population, fresh: bool = False) -> dict:
-        """Columns of ``pop`` (``fresh``: trials this class made, just evaluated: violations at once)."""
-        n = len(pop)
-        if fresh:
-            X, F = pop.get("X", "F")
-            CV, FEAS = nsga2.fresh_violation(pop)
-        else:
-            X, F, CV, FEAS = pop.get("X", "F", "CV", "FEAS")
-        return {"pop": pop, "n": n, "X": np.asarray(X, float).reshape(n, -1), "F": np.asarray(F, float).reshape(n, -1),
-                "CV": np.asarray(CV, float).reshape(n, -1), "FEAS": np.asarray(FEAS, bool).reshape(n, -1)}
-
-    def _columns(self) -> dict:
-        c = self._cols
-        if c is None or c["pop"] is not self.pop or c["n"] != len(self.pop):
-            self._cols = c = self._read(self.pop)
+        """:func:`railopt.optimize.nsga2.population_columns`, feasibility as a column (n x 1)."""
+        c = nsga2.population_columns(pop, fresh)
+        c["FEAS"] = c["FEAS"][:, None]
         return c
 
     def _trials(self, X: np.ndarray, n_offsprings: int) -> np.ndarray:
@@ -139,10 +112,10 @@ class ColumnDE(DE):
             ret[(pfe & ofe) & (oF < pF)] = True
         else:
             ret[oF < pF] = True
-        dup = _equal_rows(o["X"], None)
+        dup = nsga2.duplicate_rows(o["X"], None, 0.0)          # DefaultDuplicateElimination(epsilon=0)
         keep = np.flatnonzero(~dup)
         if len(keep) and len(I):
-            dup[keep[_equal_rows(o["X"][keep], c["X"][I])]] = True
+            dup[keep[nsga2.duplicate_rows(o["X"][keep], c["X"][I], 0.0)]] = True
         ret[dup] = False
         better = ret[:, 0]
         new = self.pop[I].copy()

@@ -49,7 +49,8 @@ from pymoo.util.randomized_argsort import randomized_argsort
 
 from .. import env_off
 
-__all__ = ["ColumnNSGA2", "make_nsga2", "VERIFIED_PYMOO", "tournament_winners", "fresh_violation"]
+__all__ = ["ColumnState", "ColumnNSGA2", "make_nsga2", "VERIFIED_PYMOO", "tournament_winners", "fresh_violation",
+           "population_columns", "duplicate_rows"]
 
 #: pymoo versions whose NSGA-II glue this module reproduces (checked by tests/test_nsga2.py)
 VERIFIED_PYMOO = ("0.6.2",)
@@ -77,6 +78,31 @@ def fresh_violation(pop: Population) -> tuple[np.ndarray, np.ndarray]:
     CV = (ieq + eq)[:, None]
     pop.set("CV", CV)
     return CV, CV[:, 0] <= 0.0
+
+
+def population_columns(pop: Population, fresh: bool = False) -> dict:
+    """``X``, ``F``, ``CV`` (n x 1) and ``FEAS`` (n,) of a population, read once from its individuals
+    (``fresh``: offspring made by ``Population.new`` and just evaluated: :func:`fresh_violation`)."""
+    n = len(pop)
+    if fresh:
+        X, F = pop.get("X", "F")
+        CV, FEAS = fresh_violation(pop)
+    else:
+        X, F, CV, FEAS = pop.get("X", "F", "CV", "FEAS")
+    return {"pop": pop, "n": n, "X": np.asarray(X, float).reshape(n, -1), "F": np.asarray(F, float).reshape(n, -1),
+            "CV": np.asarray(CV, float).reshape(n, -1), "FEAS": np.asarray(FEAS, bool).reshape(n, -1)[:, 0]}
+
+
+def duplicate_rows(X: np.ndarray, other: np.ndarray | None, epsilon: float) -> np.ndarray:
+    """``DefaultDuplicateElimination._do`` on arrays: rows of ``X`` within ``epsilon`` of an earlier row
+    (``other`` None) or of a row of ``other``."""
+    if other is None:
+        D = cdist(X, X)
+        D[np.triu_indices(len(X))] = np.inf
+    else:
+        D = cdist(X, other)
+    D[np.isnan(D)] = np.inf
+    return np.any(D <= epsilon, axis=1)
 
 
 def tournament_winners(P: np.ndarray, F: np.ndarray, CV: np.ndarray, crowding: np.ndarray,
@@ -110,36 +136,32 @@ def tournament_winners(P: np.ndarray, F: np.ndarray, CV: np.ndarray, crowding: n
     return S[:, None].astype(int, copy=False)
 
 
-class ColumnNSGA2(NSGA2):
-    """NSGA-II whose generation runs on arrays (pymoo 0.6.2's operators, draws and survivors)."""
+class ColumnState:
+    """Mixin: the columns of ``self.pop`` kept from one generation to the next (re-read from the
+    individuals when the population was replaced, e.g. by a checkpoint restore), and the offspring
+    population the algorithm made last (``_fresh``)."""
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._cols: dict | None = None
         self._fresh: Population | None = None
 
-    # -- columns -------------------------------------------------------------------------------
+    def _columns(self) -> dict:
+        c = self._cols
+        if c is None or c["pop"] is not self.pop or c["n"] != len(self.pop):
+            self._cols = c = self._read(self.pop)
+        return c
+
+
+class ColumnNSGA2(ColumnState, NSGA2):
+    """NSGA-II whose generation runs on arrays (pymoo 0.6.2's operators, draws and survivors)."""
+
     @staticmethod
     def _read(pop: Population, fresh: bool = False) -> dict:
-        """The columns the generation needs, read once from a population's individuals (``fresh``: offspring
-        this class made and pymoo has just evaluated, whose violations are computed at once)."""
-        n = len(pop)
-        if fresh:
-            X, F = pop.get("X", "F")
-            CV, FEAS = fresh_violation(pop)
-            cd = np.full(n, np.nan)
-        else:
-            X, F, CV, FEAS, cd = pop.get("X", "F", "CV", "FEAS", "crowding")
-            CV, FEAS, cd = np.asarray(CV, float).reshape(n, -1), np.asarray(FEAS, bool).reshape(n, -1)[:, 0], \
-                _float_or_nan(cd)
-        return {"pop": pop, "X": np.asarray(X, float).reshape(n, -1), "F": np.asarray(F, float).reshape(n, -1),
-                "CV": CV, "FEAS": FEAS, "crowding": cd}
-
-    def _columns(self) -> dict:
-        """Columns of ``self.pop`` (re-read when the population was replaced, e.g. by a restore)."""
-        if self._cols is None or self._cols["pop"] is not self.pop:
-            self._cols = self._read(self.pop)
-        return self._cols
+        """:func:`population_columns` and the crowding distances (NaN where unset)."""
+        c = population_columns(pop, fresh)
+        c["crowding"] = np.full(len(pop), np.nan) if fresh else _float_or_nan(pop.get("crowding"))
+        return c
 
     # -- infill: pymoo's InfillCriterion.do + Mating._do + TournamentSelection + Crossover.do + Mutation.do
     def _mate(self, c: dict, n_offsprings: int) -> np.ndarray:
@@ -174,26 +196,16 @@ class ColumnNSGA2(NSGA2):
         Xp[m] = Xm[m]
         return Xp
 
-    def _duplicate(self, X: np.ndarray, other: np.ndarray | None) -> np.ndarray:
-        """``DefaultDuplicateElimination._do``: rows of X within epsilon of an earlier row or of ``other``."""
-        if other is None:
-            D = cdist(X, X)
-            D[np.triu_indices(len(X))] = np.inf
-        else:
-            D = cdist(X, other)
-        D[np.isnan(D)] = np.inf
-        return np.any(D <= self.eliminate_duplicates.epsilon, axis=1)
-
     def _unique(self, X: np.ndarray, *others: np.ndarray) -> np.ndarray:
         """``DuplicateElimination.do(pop, *others)`` on arrays."""
         if len(X) == 0:
             return X
-        X = X[~self._duplicate(X, None)]
+        X = X[~duplicate_rows(X, None, self.eliminate_duplicates.epsilon)]
         for other in others:
             if len(other) > 0:
                 if len(X) == 0:
                     break
-                X = X[~self._duplicate(X, other)]
+                X = X[~duplicate_rows(X, other, self.eliminate_duplicates.epsilon)]
         return X
 
     def _infill(self):
@@ -241,7 +253,7 @@ class ColumnNSGA2(NSGA2):
     def _survive(self, pop: Population, c: dict, n_survive: int) -> None:
         """``self.pop`` and its columns after survival of ``pop`` (columns ``c``) to ``n_survive``."""
         if len(pop) == 0:
-            self.pop, self._cols = pop, {**c, "pop": pop}
+            self.pop, self._cols = pop, {**c, "pop": pop, "n": 0}
             return
         n_survive = min(n_survive, len(pop))
         crowding = c["crowding"].copy()
@@ -257,7 +269,7 @@ class ColumnNSGA2(NSGA2):
             keep = self._rank_and_crowding(pop, np.arange(len(pop)), c["F"], n_survive, crowding)
         new = pop[keep]
         self.pop = new
-        self._cols = {"pop": new, "X": c["X"][keep], "F": c["F"][keep], "CV": c["CV"][keep],
+        self._cols = {"pop": new, "n": len(new), "X": c["X"][keep], "F": c["F"][keep], "CV": c["CV"][keep],
                       "FEAS": c["FEAS"][keep], "crowding": crowding[keep]}
 
     def _initialize_advance(self, infills=None, **kwargs):
