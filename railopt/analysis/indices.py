@@ -98,9 +98,13 @@ def indices_from_stats(Y: np.ndarray, peak: np.ndarray, c_p: np.ndarray, ok: np.
     ok = np.asarray(ok, bool)
     M = np.column_stack([np.broadcast_to(np.asarray(out[c], float), ok.shape) for c in INDEX_COLUMNS[:-1]])
     M[~ok] = np.nan
-    df = pd.DataFrame(M, columns=INDEX_COLUMNS[:-1])
-    df["stable"] = ok.copy()
+    df = pd.DataFrame(M, columns=_FLOAT_COLUMNS)
+    df.insert(len(_FLOAT_COLUMNS), "stable", ok.copy())
     return df
+
+
+#: the float columns as one prebuilt Index (pandas 3 takes 90 us to turn the list into one, every call)
+_FLOAT_COLUMNS = pd.Index(INDEX_COLUMNS[:-1])
 
 
 def sampling_errors(df: pd.DataFrame, Y: np.ndarray, batches: np.ndarray, ok: np.ndarray) -> pd.DataFrame:
