@@ -76,7 +76,8 @@ def fresh_violation(pop: Population) -> tuple[np.ndarray, np.ndarray]:
     ieq = np.sum(np.maximum(0.0, G - 0.0), axis=1) if G.shape[1] else np.zeros(n)
     eq = np.sum(np.maximum(0.0, np.abs(H) - 1e-4), axis=1) if H.shape[1] else 0.0
     CV = (ieq + eq)[:, None]
-    pop.set("CV", CV)
+    for ind, v in zip(pop, CV):        # the property's setter (``Population.set`` would first evaluate the
+        ind.CV = v.copy()              # getter through ``hasattr``, which computes what is being set)
     return CV, CV[:, 0] <= 0.0
 
 
