@@ -325,7 +325,8 @@ def lqg_block(values, plant: SSBatch, track) -> SSBatch:
     The integral feedback is not filtered (Fig. 5.9).  The gains are designed
     for ideal actuators (F_act = F_c, as in the thesis) even when the study
     adds the electromechanical one.  Inputs: ``acc_L, acc_M, acc_T, zD1, zD2``;
-    outputs ``Fc1, Fc2``.
+    outputs ``Fc1, Fc2``.  A design whose Riccati equations cannot be solved gets NaN
+    matrices, which :func:`railopt.system.build` marks not realisable (an infeasible point).
     """
     P = plant.size
     rho = _arr(values, "rho", P)
@@ -342,7 +343,13 @@ def lqg_block(values, plant: SSBatch, track) -> SSBatch:
     C = np.zeros((P, 2, nz))
     a1, a0, _ = butterworth_hpf(f_c)
     for k in range(P):
-        K, L = lqg_design(plant, k, rho[k], acc_max[k], xid_max[k], sFc[k], p_noise, meas[k])
+        try:
+            K, L = lqg_design(plant, k, rho[k], acc_max[k], xid_max[k], sFc[k], p_noise, meas[k])
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+            # no stabilising Riccati solution for this design (e.g. an ill-conditioned Hamiltonian pencil
+            # that SciPy's ordqz cannot reorder): no regulator, so the design is marked not realisable
+            A[k], B[k], C[k] = np.nan, np.nan, np.nan
+            continue
         Kz, Kid = K[:, :n], K[:, n:]
         Ap, Bu = plant.A[k], plant.B[k][:, iu]
         Cm, Dmu = plant.C[k][im], plant.D[k][im][:, iu]

@@ -193,6 +193,29 @@ def test_lqg_stable_over_the_rho_sweep_and_J3_falls(layout):
     assert df["J3_kN"].iloc[-1] < 0.02 * df["J3_kN"].iloc[0]
 
 
+def test_lqg_design_without_a_riccati_solution_is_an_infeasible_design_not_an_error(monkeypatch):
+    """A design whose estimator Riccati equation SciPy cannot solve (ordqz's reordering fails on some random
+    designs) is marked not realisable; the other designs of the batch are evaluated exactly as alone."""
+    import railopt.controllers as ctl
+    v = design("S4", "lqg", n=3, rho=np.array([1.0, 10.0, 100.0]))
+    cfg = Config(layout="S4", strategy="lqg")
+    alone = evaluate({k: (x[[0, 2]] if np.ndim(x) and np.shape(x)[0] == 3 else x) for k, x in v.items()}, cfg)
+    real = ctl.lqg_design
+
+    def failing(plant, k, *args):
+        if k == 1:
+            raise ValueError("Reordering of (A, B) failed")
+        return real(plant, k, *args)
+    monkeypatch.setattr(ctl, "lqg_design", failing)
+    cl = build(v, cfg)
+    assert cl.ok.tolist() == [True, False, True]
+    df = evaluate(v, cfg)
+    assert df["stable"].tolist() == [True, False, True]
+    assert df.drop(columns="stable").iloc[1].isna().all()
+    np.testing.assert_allclose(df.iloc[[0, 2]].drop(columns="stable").to_numpy(float),
+                               alone.drop(columns="stable").to_numpy(float), rtol=1e-12)
+
+
 def test_lqg_regulator_gain_is_the_riccati_solution():
     """control.lqr's gain against the stationarity of the Riccati equation solved by SciPy (no cross term bug)."""
     import scipy.linalg as sla
