@@ -25,6 +25,7 @@ def one_blas_thread():
     from threadpoolctl import threadpool_limits
     return threadpool_limits(limits=1, user_api="blas")
 
+
 def env_off(name: str) -> bool:
     """The environment variable ``name`` switches something off: ``0``, ``false``, ``no`` or ``off``."""
     return _os.environ.get(name, "1") in ("0", "false", "no", "off")

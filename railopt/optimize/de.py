@@ -23,8 +23,7 @@ default operators of the variant, pymoo's class otherwise (or with
 from __future__ import annotations
 
 import numpy as np
-import pymoo
-from pymoo.algorithms.soo.nonconvex.de import DE, de_differential
+from pymoo.algorithms.soo.nonconvex.de import DE, Variant, de_differential
 from pymoo.core.duplicate import NoDuplicateElimination
 from pymoo.core.population import Population
 from pymoo.core.repair import NoRepair
@@ -36,7 +35,6 @@ from pymoo.operators.repair.bounds_repair import repair_random_init
 from pymoo.operators.selection.rnd import fast_fill_random
 from pymoo.util.misc import where_is_what
 
-from .. import env_off
 from . import nsga2
 
 __all__ = ["ColumnDE", "make_de"]
@@ -135,7 +133,7 @@ def _defaults(alg: DE) -> bool:
     v = alg.mating
     sel = set(np.atleast_1d(get(v.selection, size=1)).tolist())
     cx = set(np.atleast_1d(get(v.crossover, size=1)).tolist())
-    return (type(v).__name__ == "Variant" and type(v.control) is NoParameterControl and not v.control.params
+    return (type(v) is Variant and type(v.control) is NoParameterControl and not v.control.params
             and sel == {"rand"} and cx == {"bin"} and type(v.mutation) is PM
             and v.mutation.vtype is None and v.mutation.repair is None
             and type(v.repair) is NoRepair and type(alg.repair) is NoRepair
@@ -144,8 +142,4 @@ def _defaults(alg: DE) -> bool:
 
 def make_de(**kwargs) -> DE:
     """pymoo DE: :class:`ColumnDE` where verified, pymoo's class otherwise."""
-    if pymoo.__version__ in nsga2.VERIFIED_PYMOO and not env_off(nsga2.SWITCH_ENV):
-        alg = ColumnDE(**kwargs)
-        if _defaults(alg):
-            return alg
-    return DE(**kwargs)
+    return nsga2.column_or_plain(ColumnDE, DE, _defaults, **kwargs)

@@ -37,6 +37,8 @@ import numpy as np
 import pymoo
 from pymoo.algorithms.moo.nsga2 import NSGA2, binary_tournament
 from pymoo.core.duplicate import DefaultDuplicateElimination, default_attr
+from pymoo.core.individual import Individual
+from pymoo.core.mating import Mating
 from pymoo.core.population import Population
 from pymoo.core.repair import NoRepair
 from pymoo.core.variable import get
@@ -50,7 +52,7 @@ from pymoo.util.randomized_argsort import randomized_argsort
 from .. import env_off
 
 __all__ = ["ColumnState", "ColumnNSGA2", "make_nsga2", "VERIFIED_PYMOO", "tournament_winners", "fresh_violation",
-           "population_columns", "duplicate_rows"]
+           "population_columns", "duplicate_rows", "column_or_plain"]
 
 #: pymoo versions whose NSGA-II glue this module reproduces (checked by tests/test_nsga2.py)
 VERIFIED_PYMOO = ("0.6.2",)
@@ -62,23 +64,30 @@ def _float_or_nan(values) -> np.ndarray:
     return np.array([np.nan if v is None else v for v in values], dtype=float)
 
 
+#: pymoo's constraint-violation configuration of an ``Individual()`` (what ``Population.new`` makes)
+_CV = Individual.default_config()
+#: the configuration :func:`fresh_violation` reproduces: plain sums of the clipped violations
+_CV_SUMS = all(_CV[k]["scale"] is None and _CV[k]["pow"] is None and _CV[k]["func"] is np.sum
+               for k in ("cv_ieq", "cv_eq"))
+
+
 def fresh_violation(pop: Population) -> tuple[np.ndarray, np.ndarray]:
     """``CV`` and ``FEAS`` of just-evaluated individuals made by ``Population.new`` (pymoo's default
     configuration), for all at once, and cached on them as their ``CV`` property caches it.
 
-    ``Individual.CV`` is ``calc_cv(G, H)``: the sum of ``max(0, g)`` over the inequality constraints plus
-    the sum of ``max(0, |h| - 1e-4)`` over the equality constraints; here the same sums run row by row
+    ``Individual.CV`` is ``calc_cv(G, H)``: the sum of ``max(0, g - eps)`` over the inequality constraints
+    plus the sum of ``max(0, |h| - eps)`` over the equality constraints, with pymoo's default ``eps``; here the same sums run row by row
     along the contiguous axis, so the values are pymoo's to the bit (the lockstep tests compare them).
     """
     n = len(pop)
     G, H = pop.get("G", "H")
     G, H = np.asarray(G, float).reshape(n, -1), np.asarray(H, float).reshape(n, -1)
-    ieq = np.sum(np.maximum(0.0, G - 0.0), axis=1) if G.shape[1] else np.zeros(n)
-    eq = np.sum(np.maximum(0.0, np.abs(H) - 1e-4), axis=1) if H.shape[1] else 0.0
+    ieq = np.sum(np.maximum(0.0, G - _CV["cv_ieq"]["eps"]), axis=1) if G.shape[1] else np.zeros(n)
+    eq = np.sum(np.maximum(0.0, np.abs(H) - _CV["cv_eq"]["eps"]), axis=1) if H.shape[1] else 0.0
     CV = (ieq + eq)[:, None]
     for ind, v in zip(pop, CV):        # the property's setter (``Population.set`` would first evaluate the
         ind.CV = v.copy()              # getter through ``hasattr``, which computes what is being set)
-    return CV, CV[:, 0] <= 0.0
+    return CV, CV[:, 0] <= _CV["cv_eps"]
 
 
 def population_columns(pop: Population, fresh: bool = False) -> dict:
@@ -90,7 +99,7 @@ def population_columns(pop: Population, fresh: bool = False) -> dict:
         CV, FEAS = fresh_violation(pop)
     else:
         X, F, CV, FEAS = pop.get("X", "F", "CV", "FEAS")
-    return {"pop": pop, "n": n, "X": np.asarray(X, float).reshape(n, -1), "F": np.asarray(F, float).reshape(n, -1),
+    return {"pop": pop, "X": np.asarray(X, float).reshape(n, -1), "F": np.asarray(F, float).reshape(n, -1),
             "CV": np.asarray(CV, float).reshape(n, -1), "FEAS": np.asarray(FEAS, bool).reshape(n, -1)[:, 0]}
 
 
@@ -149,13 +158,16 @@ class ColumnState:
 
     def _columns(self) -> dict:
         c = self._cols
-        if c is None or c["pop"] is not self.pop or c["n"] != len(self.pop):
+        if c is None or c["pop"] is not self.pop or len(c["X"]) != len(self.pop):
             self._cols = c = self._read(self.pop)
         return c
 
 
 class ColumnNSGA2(ColumnState, NSGA2):
     """NSGA-II whose generation runs on arrays (pymoo 0.6.2's operators, draws and survivors)."""
+
+    #: the columns kept per individual
+    _KEYS = ("X", "F", "CV", "FEAS", "crowding")
 
     @staticmethod
     def _read(pop: Population, fresh: bool = False) -> dict:
@@ -254,7 +266,7 @@ class ColumnNSGA2(ColumnState, NSGA2):
     def _survive(self, pop: Population, c: dict, n_survive: int) -> None:
         """``self.pop`` and its columns after survival of ``pop`` (columns ``c``) to ``n_survive``."""
         if len(pop) == 0:
-            self.pop, self._cols = pop, {**c, "pop": pop, "n": 0}
+            self.pop, self._cols = pop, {**c, "pop": pop}
             return
         n_survive = min(n_survive, len(pop))
         crowding = c["crowding"].copy()
@@ -268,10 +280,9 @@ class ColumnNSGA2(ColumnState, NSGA2):
                 keep = np.concatenate([keep, infeas[:n_remaining]])
         else:
             keep = self._rank_and_crowding(pop, np.arange(len(pop)), c["F"], n_survive, crowding)
-        new = pop[keep]
-        self.pop = new
-        self._cols = {"pop": new, "n": len(new), "X": c["X"][keep], "F": c["F"][keep], "CV": c["CV"][keep],
-                      "FEAS": c["FEAS"][keep], "crowding": crowding[keep]}
+        c = {**c, "crowding": crowding}
+        self.pop = pop[keep]
+        self._cols = {"pop": self.pop, **{k: c[k][keep] for k in self._KEYS}}
 
     def _initialize_advance(self, infills=None, **kwargs):
         self._survive(infills, self._read(infills), len(infills))
@@ -284,7 +295,7 @@ class ColumnNSGA2(ColumnState, NSGA2):
         o = self._read(infills, fresh=infills is self._fresh)
         self._fresh = None
         pop = Population.merge(self.pop, infills)
-        both = {k: np.concatenate([c[k], o[k]]) for k in ("X", "F", "CV", "FEAS", "crowding")}
+        both = {k: np.concatenate([c[k], o[k]]) for k in self._KEYS}
         self._survive(pop, both, self.pop_size)
 
 
@@ -298,14 +309,20 @@ def _defaults(alg: NSGA2) -> bool:
             and type(m.repair) is NoRepair and type(alg.repair) is NoRepair
             and type(m.eliminate_duplicates) is DefaultDuplicateElimination
             and m.eliminate_duplicates.func is default_attr and m.eliminate_duplicates is alg.eliminate_duplicates
-            and type(alg.survival) is RankAndCrowding and type(m).__name__ == "Mating")
+            and type(alg.survival) is RankAndCrowding and type(m) is Mating)
+
+
+def column_or_plain(column: type, plain: type, defaults, **kwargs):
+    """``column(**kwargs)`` where this pymoo version is verified, the switch is on, the violation
+    configuration is the one reproduced and ``defaults(alg)`` holds; ``plain(**kwargs)`` otherwise."""
+    if pymoo.__version__ in VERIFIED_PYMOO and not env_off(SWITCH_ENV) and _CV_SUMS:
+        alg = column(**kwargs)
+        if defaults(alg):
+            return alg
+    return plain(**kwargs)
 
 
 def make_nsga2(pop_size: int, **kwargs) -> NSGA2:
     """NSGA-II with duplicates eliminated: :class:`ColumnNSGA2` where verified, pymoo's class otherwise."""
     kwargs.setdefault("eliminate_duplicates", True)
-    if pymoo.__version__ in VERIFIED_PYMOO and not env_off(SWITCH_ENV):
-        alg = ColumnNSGA2(pop_size=pop_size, **kwargs)
-        if _defaults(alg):
-            return alg
-    return NSGA2(pop_size=pop_size, **kwargs)
+    return column_or_plain(ColumnNSGA2, NSGA2, _defaults, pop_size=pop_size, **kwargs)
