@@ -191,7 +191,8 @@ def bench_study(name: str, fallback: str, designs: int, reps: int, seed: int, pe
     print(f"\n{name}: {designs} random designs, {int(fast['stable'].sum())} stable; n = {n} states with the track "
           f"filter; bounce/pitch halves of {info['halves'][0]} + {info['halves'][1]} states (+ filter) for "
           f"{info['decoupled']} designs, full model for {info['full']}; gradient recursion "
-          f"{info['gradient_steps'] / max(info['gradient_steps_full'], 1):.0%} of the steps to t_end")
+          f"{info['gradient_steps'] / max(info['gradient_steps_full'], 1):.0%} of the steps to t_end, "
+          f"mode by mode for {info.get('modal_records', 0)} designs")
     print(f"  naive (per design, SciPy)  : {naive_dps:10.1f} designs/s  ({t_naive:.2f} s)")
     print(f"  railopt batched evaluator  : {fast_dps:10.1f} designs/s  (best of {reps}: {t_fast:.3f} s, "
           f"median {t_fast_med:.3f} s; warm-up {warm:.2f} s, compiling the kernels if the cache is cold)")

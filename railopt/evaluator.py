@@ -149,7 +149,7 @@ def fast_route(sys: SSBatch, track: Track, tau: np.ndarray, outputs: list[str], 
                                 threads=threads)
         _, peak, info_g = fast_stats(sys, track, tau, [], gradient_outputs, run=run, threads=threads)
         info = np.where(info == kernels.OK, info_g, info)
-    redo = np.flatnonzero(run & ~np.isin(info, (kernels.OK, kernels.UNSTABLE, kernels.SKIPPED)))
+    redo = np.flatnonzero(run & (info != kernels.OK) & (info != kernels.UNSTABLE) & (info != kernels.SKIPPED))
     if redo.size:
         Y[redo], peak[redo], ok_r, _ = reference_stats(sys.take(redo), track, tau, outputs, gradient_outputs)
         info[redo] = np.where(ok_r, kernels.OK, kernels.UNSTABLE)

@@ -186,8 +186,8 @@ def test_modal_bound_holds_for_every_later_time(seed):
     T, U = sla.schur(A)
     Cg = np.hstack([C[:, :n] @ U, C[:, n:]])
     P, Wm, pair = np.zeros((n, n)), np.zeros((p, n)), np.zeros(n, dtype=np.int64)
-    Vm, D, dt = np.zeros((p, n)), np.zeros((n, 2)), 0.01
-    S, M, g, modal = kernels._decay_data(T, U.T @ B, Cg, True, P, Wm, pair, Vm, D, dt)
+    Vm, D, G, dt = np.zeros((p, n)), np.zeros((n, 2)), np.zeros((n, m)), 0.01
+    S, M, g, modal = kernels._decay_data(T, U.T @ B, Cg, True, P, Wm, pair, Vm, D, G, dt)
     assert modal > 0
     x, v = rng.standard_normal(n), rng.standard_normal(m)
     term = np.zeros(p)
@@ -199,19 +199,73 @@ def test_modal_bound_holds_for_every_later_time(seed):
         worst = np.maximum(worst, np.abs(Cg[:, :n] @ sla.expm(T * t) @ e))
     assert np.all(worst <= term)
     assert np.all(term < 100 * worst)                                  # and not a vacuous one
-    # the free response stepped mode by mode: eta <- D eta reproduces c^T e^{T k dt} e
     assert modal == 2
-    eta = P @ e
-    for k in range(50):
-        ref = Cg[:, :n] @ sla.expm(T * k * dt) @ e
-        assert np.abs(Vm @ eta - ref).max() <= 1e-12 * np.abs(Cg[:, :n]).max() * np.abs(e).max()
-        kernels._modal_advance(D, pair, eta, n)
     # the Lyapunov bound of the same state bounds it too (the fallback)
     Pl = np.zeros((n, n))
-    S2, _, g2, modal2 = kernels._decay_data(T, U.T @ B, Cg, False, Pl, Wm, pair, Vm, D, dt)
+    S2, _, g2, modal2 = kernels._decay_data(T, U.T @ B, Cg, False, Pl, Wm, pair, Vm, np.zeros((n, 2)),
+                                            np.zeros((n, m)), dt)
     assert modal2 == 0
     kernels._half_bound(Pl, S2, g2, Wm, pair, modal2, np.r_[x, v], n, np.zeros(2 * n), term)
     assert np.all(worst <= term)
+
+
+@pytest.mark.parametrize("seed,slow", [(0, False), (1, False), (2, False), (2, True)])
+def test_modal_record_equals_the_dense_zoh_recursion(seed, slow):
+    """The gradient record stepped mode by mode (two halves, boxcar accelerations, then free) equals the
+    dense zero-order-hold recursion of ``[x; v]`` by SciPy's exponential, within the record's own error
+    estimate.  ``slow``: one mode at -1e-3 1/s, whose quasi-static part cancels digits (2e-11 here); its
+    estimate exceeds the tolerance, so the kernel steps such a design by the dense recursion."""
+    rng = np.random.default_rng(seed)
+    n, m, p, dt, N = 8, 2, 3, 0.005, 400
+    acc = np.zeros((N, 2 * m))
+    for c, (a, b) in enumerate(((20, 60), (35, 75), (120, 160), (140, 190))):
+        acc[a:b, c] = rng.uniform(-1.0, 1.0)
+    k_quiet = 190
+    halves, ref = [], np.zeros((N, p))
+    for h in range(2):
+        A = rng.standard_normal((n, n))
+        A -= (np.linalg.eigvals(A).real.max() + 0.5) * np.eye(n)
+        if slow and h == 0:
+            w, X = np.linalg.eig(A)
+            w = np.where(np.arange(n) == np.argmin(np.abs(w.imag) + (w.imag != 0)), -1e-3, w)
+            A = np.real(X @ np.diag(w) @ np.linalg.inv(X))
+        B = rng.standard_normal((n, m))
+        T, U = sla.schur(A)
+        Cg = np.hstack([rng.standard_normal((p, n)) @ U, rng.standard_normal((p, m))])
+        P, Wm, pair = np.zeros((n, n)), np.zeros((p, n)), np.zeros(n, dtype=np.int64)
+        Vm, D, G = np.zeros((p, n)), np.zeros((n, 2)), np.zeros((n, m))
+        S, M, g, kind = kernels._decay_data(T, U.T @ B, Cg, True, P, Wm, pair, Vm, D, G, dt)
+        assert kind == 2
+        halves.append((Vm, D, pair, G, Wm, M, g))
+        Mz = np.zeros((n + 2 * m, n + 2 * m))          # [x; v; a]: x' = T x + Bs v, v' = a
+        Mz[:n, :n], Mz[:n, n:n + m], Mz[n:n + m, n + m:] = T, U.T @ B, np.eye(m)
+        E = sla.expm(Mz * dt)
+        z = np.zeros(n + m)
+        for k in range(N):
+            ref[k] += Cg @ z
+            z = E[:n + m, :n + m] @ z + E[:n + m, n + m:] @ acc[k, h * m:(h + 1) * m]
+    K = 2 * n
+    mr, mi, re, im, ur, ui, amp, usum, umax = (np.zeros(K) for _ in range(9))
+    hre, him, W2 = (np.zeros((p, K)) for _ in range(3))
+    gr, gi = np.zeros((K, 2 * m)), np.zeros((K, 2 * m))
+    (Vm_e, D_e, pair_e, G_e, W_e, M_e, g_e), (Vm_o, D_o, pair_o, G_o, W_o, M_o, g_o) = halves
+    Ke = kernels._modal_compact(Vm_e, D_e, pair_e, G_e, W_e, n, 0, 0, mr, mi, hre, him, gr, gi, W2)
+    Kd = kernels._modal_compact(Vm_o, D_o, pair_o, G_o, W_o, n, m, Ke, mr, mi, hre, him, gr, gi, W2)
+    change = np.any(np.diff(np.vstack([np.zeros((1, 2 * m)), acc]), axis=0) != 0, axis=1)
+    y = np.zeros((N, p))
+    best = np.zeros(p)
+    last, estimate = kernels._modal_record(mr, mi, hre, him, gr, gi, W2, Kd, Ke, g_e, g_o, np.hstack([M_e, M_o]),
+                                           acc, change, dt, k_quiet, False, 16, y, best, np.zeros(p, dtype=np.int64),
+                                           re, im, ur, ui, np.zeros(2 * m), np.zeros(p), np.zeros(p), amp, usum, umax)
+    assert last == N - 1
+    np.testing.assert_array_equal(best, np.abs(y).max(axis=0))
+    err = (np.abs(y - ref).max(axis=0) / np.abs(ref).max(axis=0)).max()
+    assert err <= estimate                                     # the error estimate holds
+    if slow:                                                   # a visible loss, and flagged for the dense route
+        assert err > 1e-12 and estimate > fe.RECORD_TOL
+    else:
+        assert err <= 1e-11 and estimate <= fe.RECORD_TOL
+    assert np.abs(ref[k_quiet:]).max() > 1e-3 * np.abs(ref).max()          # the free part is not trivial
 
 
 def test_refine_peak_matches_reference():
@@ -429,8 +483,8 @@ def test_early_stop_gives_the_full_record_peaks(monkeypatch):
 def test_modal_and_lyapunov_stopping_give_the_same_peaks(monkeypatch):
     """Both stopping bounds are exact: the same peaks as the full record; the modal one stops earlier.
 
-    With modal data the free response after the gradient is stepped mode by mode; without, by the
-    dense ZOH matrix: one result two ways, equal to rounding.
+    With modal data the gradient record is stepped mode by mode; without, by the dense ZOH matrix:
+    one result two ways, equal to rounding.
     """
     st = load_study(CONFIGS / "modal_s4.yaml")
     cl = build(st.design_values(random_designs(st, 24, 3)), st.config)
@@ -448,6 +502,24 @@ def test_modal_and_lyapunov_stopping_give_the_same_peaks(monkeypatch):
         np.testing.assert_array_equal(out[modal, True][0], out[modal, False][0])
     np.testing.assert_allclose(out[True, True][0], out[False, True][0], rtol=1e-11, atol=0)
     assert out[True, True][1] < out[False, True][1]
+
+
+def test_modal_record_and_its_dense_fallback_give_the_same_peaks(monkeypatch):
+    """A tolerance of 0 sends every record back to the dense recursion, infinity keeps every modal one:
+    the same peaks to rounding, and the shipped tolerance keeps most records modal."""
+    st = load_study(CONFIGS / "local_cf_s2.yaml")
+    cl = build(st.design_values(random_designs(st, 40, 5)), st.config)
+    tau = evaluator._tau(cl)
+    out = {}
+    for tol in (0.0, np.inf, fe.RECORD_TOL):
+        monkeypatch.setattr(fe, "RECORD_TOL", tol)
+        out[tol] = fe.fast_stats(cl.sys, st.config.track, tau, STOCHASTIC_OUTPUTS, GRADIENT_OUTPUTS)[1]
+        out[tol, "n"] = fe.last_run["modal_records"], fe.last_run["modal_steps"]
+    assert out[0.0, "n"][0] == 0
+    assert out[np.inf, "n"][0] == out[np.inf, "n"][1] >= 30
+    assert out[np.inf, "n"][0] >= out[fe.RECORD_TOL, "n"][0] >= 0.8 * out[np.inf, "n"][0]
+    np.testing.assert_allclose(out[np.inf], out[0.0], rtol=1e-11, atol=0)
+    np.testing.assert_allclose(out[fe.RECORD_TOL], out[0.0], rtol=1e-11, atol=0)
 
 
 # -- the numerical guard: every covariance solution is checked by its relative Lyapunov residual ------

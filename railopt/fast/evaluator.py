@@ -10,6 +10,10 @@ same time grid), organised for speed:
 * one matrix exponential per half and design for both the delayed-input terms
   and the zero-order hold of the gradient;
 * each design balanced by an exact diagonal similarity (powers of 2);
+* the gradient recursion stepped mode by mode (O(n) per step, the exact
+  zero-order hold in the eigenvector coordinates of the Schur factor) where
+  those are well conditioned and the record's own rounding estimate is small,
+  otherwise by the dense transition matrix;
 * the gradient recursion stopped as soon as a bound proves that no later
   sample can reach the peak (same peak, same parabola): mode by mode from the
   eigenvectors of the Schur factor where they are well conditioned, otherwise
@@ -56,6 +60,10 @@ MARGIN = 1e-9           # stability margin, as railopt.analysis.stochastic.is_st
 STOP_EARLY = True
 #: bound the later samples mode by mode where the eigenvectors are well conditioned (False: Lyapunov bound only)
 MODAL_BOUND = True
+#: largest estimated rounding error of a gradient peak stepped mode by mode, relative to the peak; above it the
+#: design's record is stepped again by the dense recursion (kernels._modal_record).  The estimate is pessimistic:
+#: on 600 random modal_s4 / local_cf_s2 designs the actual error was at most 0.25 times it, and 5e-12 at most
+RECORD_TOL = 1e-10
 
 #: fixed probe vectors of the residual check (standard normal entries, longer than any half)
 _PROBES = np.random.default_rng(20130).standard_normal((2, 512))
@@ -110,8 +118,8 @@ def pool() -> ThreadPoolExecutor:
 def _parallel(kernel, args, count: int, threads: int, chunk: int = 1):
     """Run ``kernel(*args, lo, hi)`` over ``range(count)`` in chunks on ``threads`` worker threads."""
     parts = max(1, min(threads * 4, -(-count // chunk)))
-    bounds = np.linspace(0, count, parts + 1).round().astype(int)
-    spans = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+    bounds = [(count * i + parts // 2) // parts for i in range(parts + 1)]
+    spans = [(a, b) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
     if threads <= 1 or len(spans) <= 1:
         for a, b in spans:
             kernel(*args, a, b)
@@ -177,11 +185,27 @@ def _mirror(sys: SSBatch):
     return found, mirror_residual_compiled(sys, found) <= SYMMETRY_TOL
 
 
-def _half_inputs(basis: Basis, acc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    Ti = basis.input_matrix()
-    me = basis.ieidx.shape[0]
-    acc_t = acc @ Ti
-    return np.ascontiguousarray(acc_t[:, :me]), np.ascontiguousarray(acc_t[:, me:])
+_INPUTS: dict = {}
+
+
+def _half_inputs(basis: Basis, acc: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """Track accelerations in the basis's input coordinates (even then odd columns), whether each sample
+    differs from the one before (a new input segment) and the first sample from which all are zero.
+
+    Kept per basis and acceleration array (:func:`railopt.track.gradient_accel` keeps those per track).
+    """
+    key = (id(basis), id(acc))
+    hit = _INPUTS.get(key)
+    if hit is not None and hit[0] is basis and hit[1] is acc:
+        return hit[2]
+    acc_t = np.ascontiguousarray(acc @ basis.input_matrix())
+    change = np.any(np.diff(acc_t, axis=0, prepend=0.0) != 0, axis=1)
+    moving = np.flatnonzero(np.any(acc != 0, axis=1))
+    out = acc_t, change, int(moving[-1]) + 1 if moving.size else 0
+    if len(_INPUTS) > 64:
+        _INPUTS.clear()
+    _INPUTS[key] = (basis, acc, out)
+    return out
 
 
 def _run(A, B, Cs, Cg, basis: Basis, track: Track, tau, dt, acc, ksteps, integral, threads):
@@ -199,7 +223,7 @@ def _run(A, B, Cs, Cg, basis: Basis, track: Track, tau, dt, acc, ksteps, integra
     for nh, mh in ((ne, me), (no, mo)):
         decay += [np.zeros((P, nh, nh)), np.zeros((P, nh, mh)), np.zeros((P, pg, mh)), np.zeros((P, pg)),
                   np.zeros((P, pg, nh)), np.zeros((P, nh), dtype=np.int64), np.zeros(P, dtype=np.int64),
-                  np.zeros((P, pg, nh)), np.zeros((P, nh, 2))]
+                  np.zeros((P, pg, nh)), np.zeros((P, nh, 2)), np.zeros((P, nh, mh))]
     run = np.ones(P, dtype=np.bool_)
     _parallel(kernels.phase_stochastic,
               (A, B, Cs, Cg, run, basis.eidx, basis.ew, basis.oidx, basis.ow,
@@ -208,17 +232,17 @@ def _run(A, B, Cs, Cg, basis: Basis, track: Track, tau, dt, acc, ksteps, integra
                _probes(ne + me + no + mo), RESIDUAL_TOL, MODAL_BOUND, Y, info, *zoh, *decay), P, threads, chunk=8)
     peaks = np.full((P, pg), np.nan)
     steps = np.zeros(P, dtype=np.int64)
+    modal = np.zeros(P, dtype=np.int64)
     if pg:
-        acc_e, acc_o = _half_inputs(basis, acc)
-        moving = np.flatnonzero(np.any(acc != 0, axis=1))
-        k_quiet = int(moving[-1]) + 1 if moving.size else 0
-        _parallel(kernels.phase_gradient, (*zoh, acc_e, acc_o, *decay, k_quiet, STOP_EARLY, info == kernels.OK,
-                                           peaks, steps),
+        acc_h, change, k_quiet = _half_inputs(basis, acc)
+        _parallel(kernels.phase_gradient, (*zoh, acc_h, change, me, *decay, RECORD_TOL, dt, k_quiet, STOP_EARLY,
+                                           info == kernels.OK, peaks, steps, modal),
                   P, threads, chunk=8)
     good = info == kernels.OK
-    kind_e, kind_o = decay[6], (decay[15] if no else np.full(P, 2))
+    kind_e, kind_o = decay[6], (decay[16] if no else np.full(P, 2))
     last_run["modal_bound"] = last_run.get("modal_bound", 0) + int(((kind_e > 0) & (kind_o > 0))[good].sum())
     last_run["modal_steps"] = last_run.get("modal_steps", 0) + int(((kind_e == 2) & (kind_o == 2))[good].sum())
+    last_run["modal_records"] = last_run.get("modal_records", 0) + int(modal[good].sum())
     last_run["gradient_steps"] = last_run.get("gradient_steps", 0) + int(steps.sum())
     last_run["gradient_steps_full"] = last_run.get("gradient_steps_full", 0) + int(good.sum()) * acc.shape[0]
     return Y, info, peaks

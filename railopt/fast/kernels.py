@@ -33,10 +33,14 @@ computed in the coordinates of the real Schur form ``A_h = U T U^T`` (LAPACK
   ``Phi, Gamma`` (rows x, v; columns x, v and a), because each of the two
   sub-systems is closed under M (block-triangular structure).
 
-The gradient recursion stops as soon as a bound shows that no later sample
-can reach the peak found so far (exact, see :func:`phase_gradient`): mode by
-mode from the eigenvectors of ``T`` (LAPACK ``dtrevc``) where they are well
-conditioned, otherwise from a Lyapunov function (:func:`_decay_data`).  Each
+Where the eigenvectors of ``T`` (LAPACK ``dtrevc``) are well conditioned the
+gradient record is stepped mode by mode, ``xi <- D xi + G a`` in the
+coordinates ``xi = V^-1 (x - S v)`` (:func:`_modal_record`, O(n) per step
+instead of O(n^2)); a design whose rounding estimate is too large is stepped
+by ``Phi, Gamma``.  The recursion stops as soon as a bound shows that no later
+sample can reach the peak found so far (exact, see :func:`phase_gradient`):
+mode by mode where the eigenvectors are well conditioned, otherwise from a
+Lyapunov function (:func:`_decay_data`).  Each
 design is first balanced by an exact diagonal similarity (:func:`_balance`).
 The kernels release the GIL and work on a range of designs, so that the
 caller spreads a population over threads.
@@ -402,9 +406,8 @@ def _sylvester(T1, T2, Qp):
 MODAL_COND = 1e6
 
 
-#: largest condition estimate for running the free response (after the gradient) mode by mode
+#: largest condition estimate for running the gradient record mode by mode
 MODAL_STEP_COND = 1e3
-
 
 @njit(cache=True, nogil=True)
 def _modal_data(T, Cx, Vi, Wm, pair, Vm, D, dt):
@@ -419,7 +422,7 @@ def _modal_data(T, Cx, Vi, Wm, pair, Vm, D, dt):
     ``Wm = w`` and ``pair`` (1: first of a pair, -1: second, 0: real);
     ``err[o]`` bounds the rounding of ``eta`` (times ``max_j a_j``).  ``ok`` is
     0 where ``V`` is too ill-conditioned (:data:`MODAL_COND`), 2 where it is
-    conditioned well enough to step the free response mode by mode
+    conditioned well enough to step the record mode by mode
     (:data:`MODAL_STEP_COND`), else 1.  For that, ``Vm = C_x V`` and ``D``
     holds the one-step map of each mode: ``e^{lambda dt}`` (real) or, for a
     pair ``alpha +- i beta``, ``e^{alpha dt} (cos, sin)(beta dt)`` with
@@ -481,7 +484,7 @@ def _modal_data(T, Cx, Vi, Wm, pair, Vm, D, dt):
 
 
 @njit(cache=True, nogil=True)
-def _decay_data(T, Bs, Cg, modal, P, Wm, pair, Vm, D, dt):
+def _decay_data(T, Bs, Cg, modal, P, Wm, pair, Vm, D, G, dt):
     """Data of the gradient stopping test for one half, in its Schur coordinates (outputs ``Cg`` on ``[x; v]``).
 
     ``T = U^T A U`` (quasi-triangular), ``Bs = U^T B``, ``Cg = [C_x U, C_v]``.
@@ -491,12 +494,14 @@ def _decay_data(T, Bs, Cg, modal, P, Wm, pair, Vm, D, dt):
 
     * modal (``modal`` and the eigenvectors well conditioned,
       :func:`_modal_data`): ``P`` receives ``V^-1``, ``g`` the rounding terms;
+      where they are conditioned for stepping (kind 2), ``G`` receives the
+      input map of the modal recursion (:func:`_modal_input`);
     * otherwise Lyapunov: ``P`` solves ``T^T P + P T = -I`` (the Lyapunov
       matrix of ``A`` in these coordinates), so ``V(e) = e^T P e`` never grows
       and ``|c^T e| <= sqrt(c^T P^-1 c) sqrt(V(e))`` (Cauchy–Schwarz in the P
       norm); ``g_o = c_o^T P^-1 c_o``, ``inf`` where ``P`` is not usable.
 
-    Fills ``P``, ``Wm``, ``pair``, ``Vm``, ``D``; returns ``(S, M, g, kind)`` with
+    Fills ``P``, ``Wm``, ``pair``, ``Vm``, ``D``, ``G``; returns ``(S, M, g, kind)`` with
     ``kind`` 0 (Lyapunov) or that of :func:`_modal_data`.
     """
     n = T.shape[0]
@@ -515,6 +520,8 @@ def _decay_data(T, Bs, Cg, modal, P, Wm, pair, Vm, D, dt):
     M = _mm(Cx, S) + Cg[:, n:]
     if modal:
         kind, err = _modal_data(T, Cx, P, Wm, pair, Vm, D, dt)
+        if kind == 2:
+            _modal_input(T, P, S, pair, dt, G)
         if kind > 0:
             return S, M, err, kind
     Tf = to_f(T)
@@ -536,6 +543,39 @@ def _decay_data(T, Bs, Cg, modal, P, Wm, pair, Vm, D, dt):
     if not ok:
         g[:] = np.inf
     return S, M, g, 0
+
+
+@njit(cache=True, nogil=True)
+def _modal_input(T, Vi, S, pair, dt, G):
+    """``G = (I - D) V^-1 T^-1 S``: the input map of the modal ZOH recursion of one half.
+
+    With constant track acceleration ``a`` over a step, ``e = x - S v`` obeys
+    ``e' = T e - S a`` (``T S = -Bs``, ``v' = a``), so exactly
+    ``e_{k+1} = e^{T dt} e_k + (I - e^{T dt}) T^-1 S a_k``; in the modal
+    coordinates ``xi = V^-1 e`` of :func:`_modal_data` this is
+    ``xi_{k+1} = D xi_k + G a_k`` (``D`` the one-step map of each mode).
+    ``1 - e^{lambda dt}`` is formed with ``expm1`` (exact for slow modes).
+    """
+    n = T.shape[0]
+    Q = _mm(Vi, qsolve(T, S, False))
+    j = 0
+    while j < n:
+        if pair[j] == 1:
+            alpha = 0.5 * (T[j, j] + T[j + 1, j + 1])
+            det = T[j, j] * T[j + 1, j + 1] - T[j, j + 1] * T[j + 1, j]
+            th = np.sqrt(max(det - alpha * alpha, 0.0)) * dt
+            h = np.sin(0.5 * th)
+            omc = -np.expm1(alpha * dt) * np.cos(th) + 2.0 * h * h      # 1 - e^{alpha dt} cos(beta dt)
+            s = np.exp(alpha * dt) * np.sin(th)
+            for c in range(S.shape[1]):
+                G[j, c] = omc * Q[j, c] - s * Q[j + 1, c]
+                G[j + 1, c] = s * Q[j, c] + omc * Q[j + 1, c]
+            j += 2
+        else:
+            f = -np.expm1(T[j, j] * dt)
+            for c in range(S.shape[1]):
+                G[j, c] = f * Q[j, c]
+            j += 1
 
 
 @njit(cache=True, nogil=True)
@@ -828,8 +868,8 @@ def _relative_residual(Afe, Ufe, Xee, Afo, Ufo, Xoo, Xeo, Qee, Qoo, Qeo, probe):
 def phase_stochastic(A, B, Cs, Cg, run, eidx, ew, oidx, ow, ieidx, iew, ioidx, iow,
                      a, q, dt, ksteps, tau, integral, margin, probe, tol,
                      modal, Y, info, Phi_e, Gam_e, Phi_o, Gam_o,
-                     P_e, S_e, M_e, g_e, W_e, pair_e, mod_e, Vm_e, D_e,
-                     P_o, S_o, M_o, g_o, W_o, pair_o, mod_o, Vm_o, D_o, lo, hi):
+                     P_e, S_e, M_e, g_e, W_e, pair_e, mod_e, Vm_e, D_e, G_e,
+                     P_o, S_o, M_o, g_o, W_o, pair_o, mod_o, Vm_o, D_o, G_o, lo, hi):
     """Covariances ``Y`` of the stochastic outputs and the ZOH data of the gradient, designs ``lo:hi``.
 
     ``Cs``, ``Cg``: output rows on ``[x; v]`` (``n + 4`` columns).  Fills ``Y``
@@ -925,9 +965,9 @@ def phase_stochastic(A, B, Cs, Cg, run, eidx, ew, oidx, ow, ieidx, iew, ioidx, i
         if no + mo > 0:
             _fuse(Pho, Gao, Cgo, Phi_o[d], Gam_o[d])
         S_e[d], M_e[d], g_e[d], mod_e[d] = _decay_data(Te, Bse, Cge, modal, P_e[d], W_e[d], pair_e[d], Vm_e[d],
-                                                       D_e[d], dt)
+                                                       D_e[d], G_e[d], dt)
         S_o[d], M_o[d], g_o[d], mod_o[d] = _decay_data(To, Bso, Cgo, modal, P_o[d], W_o[d], pair_o[d], Vm_o[d],
-                                                       D_o[d], dt)
+                                                       D_o[d], G_o[d], dt)
         info[d] = OK
 
 
@@ -1084,29 +1124,55 @@ def _steady(M, z, n, o):
     return acc
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _peak_is_final(k, kbest, best, bound):
+    """No later sample can reach the peak ``best`` (``bound`` on every later ``|y|``) and its next sample is known."""
+    return k >= kbest + 1 and (bound * (1.0 + 1e-6) < best or bound == 0.0)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _sample(y, k, yk, best, kbest):
+    """Sample ``k`` of the record, ``y[k] = yk``, and the largest ``|y|`` so far (``best``, at ``kbest``)."""
+    for o in range(y.shape[1]):
+        y[k, o] = yk[o]
+        v = abs(yk[o])
+        if v > best[o]:
+            best[o] = v
+            kbest[o] = k
+
+
 @njit(cache=True, nogil=True)
-def _modal_start(Vi, S, M, z, n, eta, yss, work):
-    """``eta = V^-1 (x - S v)`` and ``yss += M v`` of one half at the start of the free response."""
-    m = S.shape[1]
-    _deviation_map(Vi, S, z, n, work, eta)
-    for o in range(yss.shape[0]):
-        acc = 0.0
+def _modal_compact(Vm, D, pair, G, Wm, n, c0, q0, mr, mi, hre, him, gr, gi, W2):
+    """The modes of one half (:func:`_modal_data`) in slots ``q0..`` as complex amplitudes; returns the next slot.
+
+    Mode ``q`` holds ``w = xi_j + i xi_j+1`` (a pair) or ``w = xi_j`` (real):
+    one step is ``w <- mu w + g a`` with ``mu = c - i s`` (``D`` of the pair)
+    or ``e^{lambda dt}``, and its share of output ``o`` is
+    ``Re(w) Vm[o, j] + Im(w) Vm[o, j + 1]``.  ``hre``, ``him`` (outputs x slots),
+    ``W2`` the stopping weights ``Wm`` by slot; ``gr``, ``gi`` the rows of
+    ``G`` in input columns ``c0..``.
+    """
+    p = Vm.shape[0]
+    m = G.shape[1]
+    q = q0
+    j = 0
+    while j < n:
+        two = pair[j] == 1
+        mr[q] = D[j, 0]
+        mi[q] = -D[j, 1] if two else 0.0
+        for o in range(p):
+            hre[o, q] = Vm[o, j]
+            him[o, q] = Vm[o, j + 1] if two else 0.0
+            W2[o, q] = Wm[o, j]
+        for c in range(gr.shape[1]):
+            gr[q, c] = 0.0
+            gi[q, c] = 0.0
         for c in range(m):
-            acc += M[o, c] * z[n + c]
-        yss[o] += acc
-
-
-@njit(cache=True, nogil=True)
-def _modal_advance(D, pair, eta, n):
-    """One step of the free response of one half, mode by mode (:func:`_modal_data`)."""
-    for j in range(n):
-        if pair[j] == 1:
-            c, s = D[j, 0], D[j, 1]
-            a, b = eta[j], eta[j + 1]
-            eta[j] = c * a + s * b
-            eta[j + 1] = c * b - s * a
-        elif pair[j] == 0:
-            eta[j] *= D[j, 0]
+            gr[q, c0 + c] = G[j, c]
+            gi[q, c0 + c] = G[j + 1, c] if two else 0.0
+        q += 1
+        j += 2 if two else 1
+    return q
 
 
 @njit(cache=True, nogil=True)
@@ -1126,65 +1192,143 @@ def _modal_bound(Wm, pair, err, eta, n, o):
     return acc + err[o] * top
 
 
-@njit(cache=True, nogil=True)
-def _free_response(Vm_e, D_e, pair_e, Vi_e, S_e, M_e, err_e, W_e, ze, ne,
-                   Vm_o, D_o, pair_o, Vi_o, S_o, M_o, err_o, W_o, zo, no,
-                   k0, N, k_quiet, stop, CHECK, y, best, kbest, eta_e, eta_o, yss, work):
-    """Samples ``k0..`` of the free response mode by mode (both halves), with the stopping test; returns the last."""
+@njit(cache=True, nogil=True, fastmath={"reassoc", "contract", "nsz", "arcp"})
+def _modal_record(mr, mi, hre, him, gr, gi, W2, K, Ke, err_e, err_o, Mv, acc, change, dt,
+                  k_quiet, stop, CHECK, y, best, kbest, re, im, ur, ui, v, yss, out, amp, usum, umax):
+    """The gradient record of one design mode by mode, both halves (:func:`_modal_compact`).
+
+    ``y_k = M v_k + Vm xi_k`` with ``xi = V^-1 (x - S v)``, ``xi_{k+1} = D xi_k
+    + G a_k`` (:func:`_modal_input`) and ``v_{k+1} = v_k + a_k dt``: the exact
+    ZOH recursion of the dense route in modal coordinates, O(n) per step.
+    ``acc`` holds the inputs of both halves side by side and ``change[k]``
+    whether ``acc[k]`` differs from ``acc[k - 1]``.  From ``k_quiet`` on, the
+    stopping test of :func:`phase_gradient` with the modal bound.
+
+    Returns ``(last sample, estimated relative error)``.  A slow mode strongly driven has a
+    large quasi-static part ``S v`` that cancels in ``x = V xi + S v``; so
+    each mode's amplitude is bounded a priori, ``|w_q| <= min(sum_k |u_q,k|,
+    max_k |u_q,k| / (1 - |mu_q|))``, and the rounding error of output ``o``
+    estimated as ``err_h max |w| + N eps sum_q W2 |w|``, relative to its peak
+    (the largest over the outputs is returned).
+    """
+    N = y.shape[0]
     p = y.shape[1]
+    m = acc.shape[1]
+    for q in range(K):
+        re[q] = 0.0
+        im[q] = 0.0
+        ur[q] = 0.0
+        ui[q] = 0.0
+        usum[q] = 0.0
+        umax[q] = 0.0
+    v[:] = 0.0
     yss[:] = 0.0
-    _modal_start(Vi_e, S_e, M_e, ze, ne, eta_e, yss, work)
-    if no > 0:
-        _modal_start(Vi_o, S_o, M_o, zo, no, eta_o, yss, work)
-    for k in range(k0, N):
-        for o in range(p):
-            acc = yss[o]
-            for j in range(ne):
-                acc += Vm_e[o, j] * eta_e[j]
-            for j in range(no):
-                acc += Vm_o[o, j] * eta_o[j]
-            y[k, o] = acc
-            v = abs(acc)
-            if v > best[o]:
-                best[o] = v
-                kbest[o] = k
+    k_seg = 0
+    last = N - 1
+    for k in range(N):
+        for o in range(p):                       # y = M v + sum_q Re(w_q) hre[o, q] + Im(w_q) him[o, q]
+            sacc = yss[o]
+            for q in range(K):
+                sacc += hre[o, q] * re[q] + him[o, q] * im[q]
+            out[o] = sacc
+        _sample(y, k, out, best, kbest)
         if stop and k >= k_quiet and (k - k_quiet) % CHECK == 0 and k < N - 1:
+            top_e = 0.0
+            top_o = 0.0
+            for q in range(K):
+                amp[q] = np.sqrt(re[q] * re[q] + im[q] * im[q])
+                if q < Ke:
+                    top_e = max(top_e, amp[q])
+                else:
+                    top_o = max(top_o, amp[q])
             done = True
             for o in range(p):
-                bound = abs(yss[o]) + _modal_bound(W_e, pair_e, err_e, eta_e, ne, o)
-                if no > 0:
-                    bound += _modal_bound(W_o, pair_o, err_o, eta_o, no, o)
-                if not (k >= kbest[o] + 1 and (bound * (1.0 + 1e-6) < best[o] or bound == 0.0)):
-                    done = False
+                bound = abs(yss[o]) + err_e[o] * top_e + err_o[o] * top_o
+                for q in range(K):
+                    bound += W2[o, q] * amp[q]
+                done = _peak_is_final(k, kbest[o], best[o], bound)
+                if not done:
                     break
             if done:
-                return k
-        _modal_advance(D_e, pair_e, eta_e, ne)
-        if no > 0:
-            _modal_advance(D_o, pair_o, eta_o, no)
-    return N - 1
+                last = k
+                break
+        if change[k]:
+            for q in range(K):
+                u = np.sqrt(ur[q] * ur[q] + ui[q] * ui[q])
+                usum[q] += u * (k - k_seg)
+                sr = 0.0
+                si = 0.0
+                for c in range(m):
+                    sr += gr[q, c] * acc[k, c]
+                    si += gi[q, c] * acc[k, c]
+                ur[q] = sr
+                ui[q] = si
+                umax[q] = max(umax[q], np.sqrt(sr * sr + si * si))
+            k_seg = k
+        for q in range(K):                       # w <- mu w + g a_k
+            a = re[q]
+            b = im[q]
+            re[q] = mr[q] * a - mi[q] * b + ur[q]
+            im[q] = mr[q] * b + mi[q] * a + ui[q]
+        if k < k_quiet:
+            for c in range(m):
+                v[c] += acc[k, c] * dt
+            for o in range(p):
+                sacc = 0.0
+                for c in range(m):
+                    sacc += Mv[o, c] * v[c]
+                yss[o] = sacc
+    top_e = 0.0
+    top_o = 0.0
+    for q in range(K):                           # a priori amplitude bounds
+        u = np.sqrt(ur[q] * ur[q] + ui[q] * ui[q])
+        mu = np.sqrt(mr[q] * mr[q] + mi[q] * mi[q])
+        amp[q] = usum[q] + u * (last + 1 - k_seg)
+        if mu < 1.0:
+            amp[q] = min(amp[q], umax[q] / (1.0 - mu))
+        if q < Ke:
+            top_e = max(top_e, amp[q])
+        else:
+            top_o = max(top_o, amp[q])
+    worst = 0.0
+    for o in range(p):
+        est = err_e[o] * top_e + err_o[o] * top_o
+        sacc = 0.0
+        for q in range(K):
+            sacc += W2[o, q] * amp[q]
+        est += N * 2.3e-16 * sacc
+        if est > 0.0:
+            worst = max(worst, est / best[o]) if best[o] > 0.0 else np.inf
+    return last, worst
 
 
 @njit(cache=True, nogil=True)
-def phase_gradient(Phi_e, Gam_e, Phi_o, Gam_o, acc_e, acc_o,
-                   P_e, S_e, M_e, g_e, W_e, pair_e, mod_e, Vm_e, D_e,
-                   P_o, S_o, M_o, g_o, W_o, pair_o, mod_o, Vm_o, D_o,
-                   k_quiet, stop, run, peaks, steps, lo, hi):
+def phase_gradient(Phi_e, Gam_e, Phi_o, Gam_o, acc, change, me,
+                   P_e, S_e, M_e, g_e, W_e, pair_e, mod_e, Vm_e, D_e, G_e,
+                   P_o, S_o, M_o, g_o, W_o, pair_o, mod_o, Vm_o, D_o, G_o,
+                   record_tol, dt, k_quiet, stop, run, peaks, steps, modal, lo, hi):
     """Gradient peaks of every output row, ``peaks`` (P, p), designs ``lo:hi``, exact ZOH recursion.
 
+    ``acc`` (N, me + mo): the track accelerations of the even half (first ``me``
+    columns) and the odd half; ``change[k]``: ``acc[k]`` differs from
+    ``acc[k - 1]`` (zero before the first sample).
     From step ``k_quiet`` on the track acceleration is zero; every ``CHECK``
     steps the recursion stops once, for every output, the bound
     ``|y_ss| + sum_h b_h`` on all later samples (:func:`_half_bound`)
     is below the largest sample so far and the sample after it is known, so
     the peak and its parabola are those of the full record (``stop`` False:
     no stopping, the whole record).  Where both halves are well conditioned
-    (:func:`_modal_data` kind 2) the free response from ``k_quiet`` on is
-    stepped mode by mode (``y = y_ss + C_x V eta``, ``eta <- D eta``, O(n) per
-    step) instead of by ``Phi``.  ``steps[d]`` receives the number of steps
-    taken.
+    (:func:`_modal_data` kind 2) the whole record is stepped mode by mode
+    (:func:`_modal_record`, O(n) per step) instead of by ``Phi``, and kept
+    where its rounding estimate is at most ``record_tol`` times every peak
+    (``modal[d]`` 1), otherwise stepped again by ``Phi``.  ``steps[d]``
+    receives the number of steps taken.
     """
     p = peaks.shape[1]
-    N = acc_e.shape[0]
+    N = acc.shape[0]
+    mo = acc.shape[1] - me
+    acc_e = acc[:, :me]           # the inputs of each half (``change[k]``: acc[k] differs from acc[k - 1])
+    acc_o = acc[:, me:]
     nze = Phi_e.shape[1]         # [x; v] of each half
     nzo = Phi_o.shape[1]
     ne = Phi_e.shape[2]          # padded widths of [z_next; y]
@@ -1204,9 +1348,18 @@ def phase_gradient(Phi_e, Gam_e, Phi_o, Gam_o, acc_e, acc_o,
     work = np.zeros(2 * max(nxe, nxo, 1))
     term_e = np.zeros(p)
     term_o = np.zeros(p)
-    eta_e = np.zeros(max(nxe, 1))
-    eta_o = np.zeros(max(nxo, 1))
+    # modal record (both halves): slots, input columns [a_e, a_o]
+    K = nxe + nxo
+    mr, mi = np.zeros(K), np.zeros(K)
+    hre, him, W2 = np.zeros((p, K)), np.zeros((p, K)), np.zeros((p, K))
+    gr, gi = np.zeros((K, me + mo)), np.zeros((K, me + mo))
+    re, im, ur, ui, amp = np.zeros(K), np.zeros(K), np.zeros(K), np.zeros(K), np.zeros(K)
+    usum, umax = np.zeros(K), np.zeros(K)
+    Mv = np.zeros((p, me + mo))
+    vv = np.zeros(me + mo)
     yss = np.zeros(p)
+    out = np.zeros(p)
+    err_z = np.zeros(p)
     for d in range(lo, min(hi, Phi_e.shape[0])):
         if not run[d]:
             continue
@@ -1221,13 +1374,28 @@ def phase_gradient(Phi_e, Gam_e, Phi_o, Gam_o, acc_e, acc_o,
         last = N - 1
         free = nxe > 0 and mod_e[d] == 2 and (nxo == 0 or no == 0 or mod_o[d] == 2)
         nfo = nxo if no > 0 else 0
-        for k in range(N):
-            if free and k >= k_quiet:
-                last = _free_response(Vm_e[d], D_e[d], pair_e[d], P_e[d], S_e[d], M_e[d], g_e[d], W_e[d], ze, nxe,
-                                      Vm_o[d], D_o[d], pair_o[d], P_o[d], S_o[d], M_o[d], g_o[d], W_o[d], zo,
-                                      nfo, k, N, k_quiet, stop, CHECK, y, best, kbest,
-                                      eta_e, eta_o, yss, work)
-                break
+        if free:
+            Ke = _modal_compact(Vm_e[d], D_e[d], pair_e[d], G_e[d], W_e[d], nxe, 0, 0, mr, mi, hre, him, gr, gi, W2)
+            Kd = Ke
+            if nfo > 0:
+                Kd = _modal_compact(Vm_o[d], D_o[d], pair_o[d], G_o[d], W_o[d], nxo, me, Ke,
+                                    mr, mi, hre, him, gr, gi, W2)
+            for o in range(p):
+                for c in range(me):
+                    Mv[o, c] = M_e[d, o, c]
+                for c in range(mo):
+                    Mv[o, me + c] = M_o[d, o, c] if nfo > 0 else 0.0
+            err_od = g_o[d] if nfo > 0 else err_z
+            last, rel = _modal_record(mr, mi, hre, him, gr, gi, W2, Kd, Ke, g_e[d], err_od,
+                                       Mv, acc, change, dt, k_quiet, stop, CHECK, y, best, kbest,
+                                       re, im, ur, ui, vv, yss, out, amp, usum, umax)
+            free = rel <= record_tol
+            modal[d] = 1 if free else 0
+            if not free:                                   # not accurate enough: the dense recursion
+                best[:] = 0.0
+                kbest[:] = 0
+                last = N - 1
+        for k in range(N if not free else 0):
             quiet = k >= k_quiet
             _step(Phe, Gae, ze, acc_e[k], we, quiet)          # we = [z_e(k+1); y_e(k)]
             for o in range(p):
@@ -1236,12 +1404,7 @@ def phase_gradient(Phi_e, Gam_e, Phi_o, Gam_o, acc_e, acc_o,
                 _step(Pho, Gao, zo, acc_o[k], wo, quiet)
                 for o in range(p):
                     yk[o] += wo[nzo + o]
-            for o in range(p):
-                y[k, o] = yk[o]
-                v = abs(yk[o])
-                if v > best[o]:
-                    best[o] = v
-                    kbest[o] = k
+            _sample(y, k, yk, best, kbest)
             if stop and k >= k_quiet and (k - k_quiet) % CHECK == 0 and k < N - 1:
                 if nxe > 0:
                     _half_bound(P_e[d], S_e[d], g_e[d], W_e[d], pair_e[d], mod_e[d], ze, nxe, work, term_e)
@@ -1255,7 +1418,7 @@ def phase_gradient(Phi_e, Gam_e, Phi_o, Gam_o, acc_e, acc_o,
                     bound = abs(bound) + (term_e[o] if nxe > 0 else 0.0)
                     if no > 0 and nxo > 0:
                         bound += term_o[o]
-                    if not (k >= kbest[o] + 1 and (bound * (1.0 + 1e-6) < best[o] or bound == 0.0)):
+                    if not _peak_is_final(k, kbest[o], best[o], bound):
                         done = False
                         break
                 if done:
