@@ -39,6 +39,7 @@ same time grid), organised for speed:
 from __future__ import annotations
 
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -116,16 +117,32 @@ def pool() -> ThreadPoolExecutor:
 
 
 def _parallel(kernel, args, count: int, threads: int, chunk: int = 1):
-    """Run ``kernel(*args, lo, hi)`` over ``range(count)`` in chunks on ``threads`` worker threads."""
-    parts = max(1, min(threads * 4, -(-count // chunk)))
-    bounds = [(count * i + parts // 2) // parts for i in range(parts + 1)]
-    spans = [(a, b) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
-    if threads <= 1 or len(spans) <= 1:
-        for a, b in spans:
-            kernel(*args, a, b)
+    """Run ``kernel(*args, lo, hi)`` over ``range(count)`` on ``threads`` threads (the caller's and
+    ``threads - 1`` workers), each taking the next span as it finishes one.
+
+    Guided spans: a quarter of what is left per thread, at least ``chunk`` designs, so that the
+    threads finish within about ``chunk`` designs of each other with few spans.
+    """
+    if threads <= 1 or count <= chunk:
+        kernel(*args, 0, count)
         return
-    for f in [pool().submit(kernel, *args, a, b) for a, b in spans]:
-        f.result()
+    lock = threading.Lock()
+    state = [0]
+
+    def work():
+        while True:
+            with lock:
+                lo = state[0]
+                hi = min(count, lo + max(chunk, -(-(count - lo) // (4 * threads))))
+                state[0] = hi
+            if lo >= count:
+                return
+            kernel(*args, lo, hi)
+    helpers = [pool().submit(work) for _ in range(threads - 1)]
+    work()
+    for f in helpers:                 # a helper that never started has nothing left to do
+        if not f.cancel():
+            f.result()
 
 
 def _probes(n: int) -> np.ndarray:
@@ -229,7 +246,7 @@ def _run(A, B, Cs, Cg, basis: Basis, track: Track, tau, dt, acc, ksteps, integra
               (A, B, Cs, Cg, run, basis.eidx, basis.ew, basis.oidx, basis.ow,
                basis.ieidx, basis.iew, basis.ioidx, basis.iow,
                -1.0 / track.eps, noise_intensity(track), dt, ksteps, tau, integral, MARGIN,
-               _probes(ne + me + no + mo), RESIDUAL_TOL, MODAL_BOUND, Y, info, *zoh, *decay), P, threads, chunk=8)
+               _probes(ne + me + no + mo), RESIDUAL_TOL, MODAL_BOUND, Y, info, *zoh, *decay), P, threads, chunk=2)
     peaks = np.full((P, pg), np.nan)
     steps = np.zeros(P, dtype=np.int64)
     modal = np.zeros(P, dtype=np.int64)
@@ -237,7 +254,7 @@ def _run(A, B, Cs, Cg, basis: Basis, track: Track, tau, dt, acc, ksteps, integra
         acc_h, change, k_quiet = _half_inputs(basis, acc)
         _parallel(kernels.phase_gradient, (*zoh, acc_h, change, me, *decay, RECORD_TOL, dt, k_quiet, STOP_EARLY,
                                            info == kernels.OK, peaks, steps, modal),
-                  P, threads, chunk=8)
+                  P, threads, chunk=2)
     good = info == kernels.OK
     kind_e, kind_o = decay[6], (decay[16] if no else np.full(P, 2))
     last_run["modal_bound"] = last_run.get("modal_bound", 0) + int(((kind_e > 0) & (kind_o > 0))[good].sum())
