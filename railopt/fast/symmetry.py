@@ -131,21 +131,26 @@ def _mirror_residual(A, B, perm, sign, inperm):
         ra = 0.0
         sb = 0.0
         rb = 0.0
-        finite = True
+        nonfinite = 0.0                          # x * 0 is NaN for an infinite or NaN entry, else 0
         for i in range(n):
             pi = perm[i]
+            si = sign[i]
+            Ai = A[d, i]
+            Api = A[d, pi]
             for j in range(n):
-                a = A[d, i, j]
-                finite = finite and np.isfinite(a)
+                a = Ai[j]
+                nonfinite += a * 0.0
                 sa = max(sa, abs(a))
-                ra = max(ra, abs(A[d, pi, perm[j]] * (sign[i] * sign[j]) - a))
+                ra = max(ra, abs(Api[perm[j]] * (si * sign[j]) - a))
+            Bi = B[d, i]
+            Bpi = B[d, pi]
             for j in range(m):
-                b = B[d, i, j]
-                finite = finite and np.isfinite(b)
+                b = Bi[j]
+                nonfinite += b * 0.0
                 sb = max(sb, abs(b))
-                rb = max(rb, abs(B[d, pi, inperm[j]] * sign[i] - b))
+                rb = max(rb, abs(Bpi[inperm[j]] * si - b))
         r = max(ra / max(sa, 1e-300), rb / max(sb, 1e-300))
-        out[d] = r if finite and np.isfinite(r) else np.inf
+        out[d] = r if nonfinite == 0.0 and np.isfinite(r) else np.inf
     return out
 
 
