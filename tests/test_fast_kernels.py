@@ -162,3 +162,22 @@ def test_freed_memory_stays_in_the_heap():
     after = libc.mallinfo2()
     assert during.hblkhd - before.hblkhd < (40 << 20)      # not a separate mmap
     assert after.fordblks >= (40 << 20)                     # freed, and still in the heap
+
+
+def test_output_rows_gathered_and_deduplicated():
+    """The compiled row gather equals numpy's fancy indexing; equal rows (in every design) are kept once,
+    rows that are zero in every design not at all, rows equal in only some designs twice."""
+    rng = np.random.default_rng(3)
+    C, D = rng.standard_normal((5, 7, 6)), rng.standard_normal((5, 7, 4))
+    idx = np.array([4, 0, 4, 6], dtype=np.int64)
+    np.testing.assert_array_equal(kernels.gather_rows(C, D, idx), np.concatenate([C[:, idx], D[:, idx]], axis=2))
+    Cg = rng.standard_normal((5, 6, 3))
+    Cg[:, 2] = Cg[:, 0]                         # the same row as output 0
+    Cg[:, 3] = 0.0                              # zero everywhere
+    Cg[:, 4] = Cg[:, 1]
+    Cg[2, 4, 1] += 1.0                          # equal to output 1 except in one design
+    Cg[:, 5] = 0.0
+    Cg[1, 5, 0] = np.nan                        # NaN counts as non-zero
+    keep, where = kernels.unique_rows(Cg)
+    assert list(keep) == [0, 1, 4, 5]
+    assert list(where) == [0, 1, 0, -1, 2, 3]

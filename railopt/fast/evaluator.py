@@ -81,30 +81,14 @@ last_run: dict = {}
 
 def _rows(sys: SSBatch, outputs: list[str]) -> np.ndarray:
     """Output rows on ``[x; v]``: ``[C, D]`` of the named outputs, ``(P, p, n + 4)`` (inputs ``vw1..vw4``)."""
-    idx = np.asarray(sys.output_index(outputs), dtype=np.intp)
-    n = sys.nstates
-    out = np.empty((sys.size, idx.size, n + sys.D.shape[2]))
-    np.take(sys.C, idx, axis=1, out=out[:, :, :n])
-    np.take(sys.D, idx, axis=1, out=out[:, :, n:])
-    return out
+    idx = np.asarray(sys.output_index(outputs), dtype=np.int64)
+    return kernels.gather_rows(np.ascontiguousarray(sys.C, dtype=float), np.ascontiguousarray(sys.D, dtype=float),
+                               idx)
 
 
 def _unique_rows(Cg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Distinct non-zero output rows (over the whole population) and, per output, its row or -1."""
-    keep: list[int] = []
-    where = np.full(Cg.shape[1], -1)
-    nonzero = np.any(Cg != 0, axis=(0, 2))
-    seen: dict[bytes, int] = {}
-    for o in range(Cg.shape[1]):
-        if not nonzero[o]:
-            continue
-        key = np.ascontiguousarray(Cg[:, o]).tobytes()      # equal bytes: the same row in every design
-        if key in seen:
-            where[o] = seen[key]
-        else:
-            where[o] = seen[key] = len(keep)
-            keep.append(o)
-    return np.asarray(keep, dtype=int), where
+    return kernels.unique_rows(np.ascontiguousarray(Cg))
 
 
 def pool() -> ThreadPoolExecutor:

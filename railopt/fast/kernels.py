@@ -60,6 +60,61 @@ OK, SCHUR_FAILED, SYLVESTER_FAILED, UNSTABLE, SKIPPED, NONFINITE, RESIDUAL = 0, 
 
 
 @njit(cache=True, nogil=True)
+def gather_rows(C, D, idx):
+    """``[C, D]`` rows ``idx`` of every design, ``(P, len(idx), n + m)``."""
+    P, _, n = C.shape
+    m = D.shape[2]
+    out = np.empty((P, idx.shape[0], n + m))
+    for d in range(P):
+        for o in range(idx.shape[0]):
+            r = idx[o]
+            for j in range(n):
+                out[d, o, j] = C[d, r, j]
+            for j in range(m):
+                out[d, o, n + j] = D[d, r, j]
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _same_row(Cg, o, q):
+    for d in range(Cg.shape[0]):
+        for j in range(Cg.shape[2]):
+            if Cg[d, o, j] != Cg[d, q, j]:
+                return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def unique_rows(Cg):
+    """Distinct rows ``Cg[:, o]`` that are non-zero in some design (equal in every design: one row), in
+    order of first appearance, and for each ``o`` the position of its row among them (-1: zero row)."""
+    p = Cg.shape[1]
+    where = np.full(p, -1, dtype=np.int64)
+    keep = np.empty(p, dtype=np.int64)
+    nk = 0
+    for o in range(p):
+        nonzero = False
+        for d in range(Cg.shape[0]):
+            for j in range(Cg.shape[2]):
+                if Cg[d, o, j] != 0.0:
+                    nonzero = True
+                    break
+            if nonzero:
+                break
+        if not nonzero:
+            continue
+        for u in range(nk):
+            if _same_row(Cg, o, keep[u]):
+                where[o] = u
+                break
+        if where[o] < 0:
+            where[o] = nk
+            keep[nk] = o
+            nk += 1
+    return keep[:nk].copy(), where
+
+
+@njit(cache=True, nogil=True)
 def _mm(A, B):
     """Matrix product of C-contiguous operands (one BLAS specialisation for every call site)."""
     return np.ascontiguousarray(A) @ np.ascontiguousarray(B)
