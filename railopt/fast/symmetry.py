@@ -121,34 +121,37 @@ def mirror_residual(sys: SSBatch, mirror: Mirror) -> np.ndarray:
     return np.where(np.isfinite(out), out, np.inf)
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _mirrored_row(Mi, Mpi, cols, si, csign):
+    """``(sum_j x_j 0, max_j |x_j|, max_j |si csign_j Mpi[cols_j] - x_j|)`` of one row ``x = Mi``
+    (the first is NaN where an entry is infinite or NaN, else 0)."""
+    z = 0.0
+    s = 0.0
+    r = 0.0
+    for j in range(Mi.shape[0]):
+        a = Mi[j]
+        z += a * 0.0
+        s = max(s, abs(a))
+        r = max(r, abs(Mpi[cols[j]] * (si * csign[j]) - a))
+    return z, s, r
+
+
 @njit(cache=True, nogil=True)
 def _mirror_residual(A, B, perm, sign, inperm):
     P, n = A.shape[0], A.shape[1]
-    m = B.shape[2]
+    ones = np.ones(B.shape[2])
     out = np.empty(P)
     for d in range(P):
         sa = 0.0
         ra = 0.0
         sb = 0.0
         rb = 0.0
-        nonfinite = 0.0                          # x * 0 is NaN for an infinite or NaN entry, else 0
+        nonfinite = 0.0
         for i in range(n):
-            pi = perm[i]
-            si = sign[i]
-            Ai = A[d, i]
-            Api = A[d, pi]
-            for j in range(n):
-                a = Ai[j]
-                nonfinite += a * 0.0
-                sa = max(sa, abs(a))
-                ra = max(ra, abs(Api[perm[j]] * (si * sign[j]) - a))
-            Bi = B[d, i]
-            Bpi = B[d, pi]
-            for j in range(m):
-                b = Bi[j]
-                nonfinite += b * 0.0
-                sb = max(sb, abs(b))
-                rb = max(rb, abs(Bpi[inperm[j]] * si - b))
+            za, s1, r1 = _mirrored_row(A[d, i], A[d, perm[i]], perm, sign[i], sign)
+            zb, s2, r2 = _mirrored_row(B[d, i], B[d, perm[i]], inperm, sign[i], ones)
+            nonfinite += za + zb
+            sa, ra, sb, rb = max(sa, s1), max(ra, r1), max(sb, s2), max(rb, r2)
         r = max(ra / max(sa, 1e-300), rb / max(sb, 1e-300))
         out[d] = r if nonfinite == 0.0 and np.isfinite(r) else np.inf
     return out
