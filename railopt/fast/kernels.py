@@ -464,6 +464,15 @@ MODAL_COND = 1e6
 #: largest condition estimate for running the gradient record mode by mode
 MODAL_STEP_COND = 1e3
 
+
+@njit(cache=True, nogil=True, inline="always")
+def _pair_rates(T, j):
+    """``(alpha, beta)`` of the eigenvalues ``alpha +- i beta`` of the 2 x 2 block of ``T`` at ``j``."""
+    alpha = 0.5 * (T[j, j] + T[j + 1, j + 1])
+    det = T[j, j] * T[j + 1, j + 1] - T[j, j + 1] * T[j + 1, j]
+    return alpha, np.sqrt(max(det - alpha * alpha, 0.0))
+
+
 @njit(cache=True, nogil=True)
 def _modal_data(T, Cx, Vi, Wm, pair, Vm, D, dt):
     """Modal form of the stopping bound for one half (Schur coordinates); returns ``(ok, err)``.
@@ -524,9 +533,7 @@ def _modal_data(T, Cx, Vi, Wm, pair, Vm, D, dt):
         err[o] = 8.0 * n * cond * 2.3e-16 * tot
     for j in range(n):
         if pair[j] == 1:
-            alpha = 0.5 * (T[j, j] + T[j + 1, j + 1])
-            det = T[j, j] * T[j + 1, j + 1] - T[j, j + 1] * T[j + 1, j]
-            beta = np.sqrt(max(det - alpha * alpha, 0.0))
+            alpha, beta = _pair_rates(T, j)
             r = np.exp(alpha * dt)
             D[j, 0] = r * np.cos(beta * dt)
             D[j, 1] = r * np.sin(beta * dt)
@@ -576,7 +583,7 @@ def _decay_data(T, Bs, Cg, modal, P, Wm, pair, Vm, D, G, dt):
     if modal:
         kind, err = _modal_data(T, Cx, P, Wm, pair, Vm, D, dt)
         if kind == 2:
-            _modal_input(T, P, S, pair, dt, G)
+            _modal_input(T, P, S, pair, D, dt, G)
         if kind > 0:
             return S, M, err, kind
     Tf = to_f(T)
@@ -601,7 +608,7 @@ def _decay_data(T, Bs, Cg, modal, P, Wm, pair, Vm, D, G, dt):
 
 
 @njit(cache=True, nogil=True)
-def _modal_input(T, Vi, S, pair, dt, G):
+def _modal_input(T, Vi, S, pair, D, dt, G):
     """``G = (I - D) V^-1 T^-1 S``: the input map of the modal ZOH recursion of one half.
 
     With constant track acceleration ``a`` over a step, ``e = x - S v`` obeys
@@ -616,12 +623,11 @@ def _modal_input(T, Vi, S, pair, dt, G):
     j = 0
     while j < n:
         if pair[j] == 1:
-            alpha = 0.5 * (T[j, j] + T[j + 1, j + 1])
-            det = T[j, j] * T[j + 1, j + 1] - T[j, j + 1] * T[j + 1, j]
-            th = np.sqrt(max(det - alpha * alpha, 0.0)) * dt
+            alpha, beta = _pair_rates(T, j)
+            th = beta * dt
             h = np.sin(0.5 * th)
             omc = -np.expm1(alpha * dt) * np.cos(th) + 2.0 * h * h      # 1 - e^{alpha dt} cos(beta dt)
-            s = np.exp(alpha * dt) * np.sin(th)
+            s = D[j, 1]                                                 # e^{alpha dt} sin(beta dt)
             for c in range(S.shape[1]):
                 G[j, c] = omc * Q[j, c] - s * Q[j + 1, c]
                 G[j + 1, c] = s * Q[j, c] + omc * Q[j + 1, c]
@@ -1247,6 +1253,28 @@ def _modal_bound(Wm, pair, err, eta, n, o):
     return acc + err[o] * top
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _half_maxima(amp, K, Ke):
+    """Largest of ``amp`` over the slots of the even half (``< Ke``) and of the odd half (``Ke..K``)."""
+    top_e = 0.0
+    top_o = 0.0
+    for q in range(K):
+        if q < Ke:
+            top_e = max(top_e, amp[q])
+        else:
+            top_o = max(top_o, amp[q])
+    return top_e, top_o
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _weighted(W2, amp, o, K):
+    """``sum_q W2[o, q] amp[q]``."""
+    acc = 0.0
+    for q in range(K):
+        acc += W2[o, q] * amp[q]
+    return acc
+
+
 @njit(cache=True, nogil=True, fastmath={"reassoc", "contract", "nsz", "arcp"})
 def _modal_record(mr, mi, hre, him, gr, gi, W2, K, Ke, err_e, err_o, Mv, acc, change, dt,
                   k_quiet, stop, CHECK, y, best, kbest, re, im, ur, ui, v, yss, out, amp, usum, umax):
@@ -1288,19 +1316,12 @@ def _modal_record(mr, mi, hre, him, gr, gi, W2, K, Ke, err_e, err_o, Mv, acc, ch
             out[o] = sacc
         _sample(y, k, out, best, kbest)
         if stop and k >= k_quiet and (k - k_quiet) % CHECK == 0 and k < N - 1:
-            top_e = 0.0
-            top_o = 0.0
             for q in range(K):
                 amp[q] = np.sqrt(re[q] * re[q] + im[q] * im[q])
-                if q < Ke:
-                    top_e = max(top_e, amp[q])
-                else:
-                    top_o = max(top_o, amp[q])
+            top_e, top_o = _half_maxima(amp, K, Ke)
             done = True
             for o in range(p):
-                bound = abs(yss[o]) + err_e[o] * top_e + err_o[o] * top_o
-                for q in range(K):
-                    bound += W2[o, q] * amp[q]
+                bound = abs(yss[o]) + err_e[o] * top_e + err_o[o] * top_o + _weighted(W2, amp, o, K)
                 done = _peak_is_final(k, kbest[o], best[o], bound)
                 if not done:
                     break
@@ -1333,25 +1354,16 @@ def _modal_record(mr, mi, hre, him, gr, gi, W2, K, Ke, err_e, err_o, Mv, acc, ch
                 for c in range(m):
                     sacc += Mv[o, c] * v[c]
                 yss[o] = sacc
-    top_e = 0.0
-    top_o = 0.0
     for q in range(K):                           # a priori amplitude bounds
         u = np.sqrt(ur[q] * ur[q] + ui[q] * ui[q])
         mu = np.sqrt(mr[q] * mr[q] + mi[q] * mi[q])
         amp[q] = usum[q] + u * (last + 1 - k_seg)
         if mu < 1.0:
             amp[q] = min(amp[q], umax[q] / (1.0 - mu))
-        if q < Ke:
-            top_e = max(top_e, amp[q])
-        else:
-            top_o = max(top_o, amp[q])
+    top_e, top_o = _half_maxima(amp, K, Ke)
     worst = 0.0
     for o in range(p):
-        est = err_e[o] * top_e + err_o[o] * top_o
-        sacc = 0.0
-        for q in range(K):
-            sacc += W2[o, q] * amp[q]
-        est += N * 2.3e-16 * sacc
+        est = err_e[o] * top_e + err_o[o] * top_o + N * 2.3e-16 * _weighted(W2, amp, o, K)
         if est > 0.0:
             worst = max(worst, est / best[o]) if best[o] > 0.0 else np.inf
     return last, worst
