@@ -72,6 +72,13 @@ class SSBatch:
     def nstates(self) -> int:
         return self.A.shape[1]
 
+    def finite(self) -> np.ndarray:
+        """Systems whose matrices are all finite, ``(size,)``."""
+        good = np.ones(self.size, bool)
+        for M in (self.A, self.B, self.C, self.D):
+            good &= np.isfinite(M.reshape(M.shape[0], -1)).all(axis=1)
+        return good
+
     def input_index(self, names: Sequence[str]) -> list[int]:
         return [_index(self.inputs, nm, "input") for nm in names]
 

@@ -411,7 +411,7 @@ def decompose(tree, values: Mapping[str, np.ndarray], P: int | None = None, pref
         B[:, -1, 0] = 1.0
         C = (rt * w0[:, None])[:, None, :]
         res = SSBatch(A, B, C, np.zeros((P, 1, 1)), tuple(f"{prefix}_x{i}" for i in range(N)), ("v",), ("F",))
-    ok &= np.all(np.isfinite(res.A), axis=(1, 2)) & np.all(np.isfinite(res.C), axis=(1, 2))
+    ok &= res.finite()
     return Decomposed(k0, c0, b0, res, ok)
 
 

@@ -164,13 +164,5 @@ def build(values: Mapping[str, np.ndarray], config: Config, ctrl: SSBatch | None
     outputs = list(plant.outputs) + ["Fc1", "Fc2", "Fa1", "Fa2"]
     sys = connect([plant, ctrl, act], conn, [f"vw{j}" for j in range(1, 5)] + list(open_inputs), outputs)
     for block in (ctrl, act):               # a block that could not be designed for a design (NaN): not realisable
-        ok = ok & _finite(block)
+        ok = ok & block.finite()            # (a block of one design applies to all)
     return ClosedLoop(sys, ok, values, config)
-
-
-def _finite(block: SSBatch) -> np.ndarray:
-    """Designs whose block matrices are all finite, ``(P,)`` (a block of one design applies to all)."""
-    good = np.ones(block.size, bool)
-    for M in (block.A, block.B, block.C, block.D):
-        good &= np.isfinite(M.reshape(M.shape[0], -1)).all(axis=1)
-    return good

@@ -76,8 +76,9 @@ def fresh_violation(pop: Population) -> tuple[np.ndarray, np.ndarray]:
     configuration), for all at once, and cached on them as their ``CV`` property caches it.
 
     ``Individual.CV`` is ``calc_cv(G, H)``: the sum of ``max(0, g - eps)`` over the inequality constraints
-    plus the sum of ``max(0, |h| - eps)`` over the equality constraints, with pymoo's default ``eps``; here the same sums run row by row
-    along the contiguous axis, so the values are pymoo's to the bit (the lockstep tests compare them).
+    plus the sum of ``max(0, |h| - eps)`` over the equality constraints, with pymoo's default ``eps``;
+    here the same sums run row by row along the contiguous axis, so the values are pymoo's to the bit
+    (the lockstep tests compare them).
     """
     n = len(pop)
     G, H = pop.get("G", "H")
