@@ -63,11 +63,20 @@ def test_every_generation_equals_pymoo_nsga2(seed, constrained):
     Counting.rounds = 0
     infeasible_only = mixed = 0
     n_gen = 0
+    from railopt.optimize.runner import population_arrays
+    on_columns = 0
     for ref, new in _lockstep(NSGA2, Counting, Plateau(constrained), seed, pop=24, gens=25):
         n_gen += 1
-        for key in ("X", "F", "CV", "G"):
+        arrays = new.population_arrays()            # read before ``pop`` builds the individuals
+        on_columns += arrays is not None
+        if arrays is not None:                      # the history row and checkpoint of the column generation
+            want = population_arrays(ref.pop)
+            assert sorted(arrays) == sorted(want)
+            for key in want:
+                assert np.array_equal(arrays[key], want[key], equal_nan=True), (n_gen, key)
+        for key in ("X", "F", "CV", "G", "H"):
             assert np.array_equal(ref.pop.get(key), new.pop.get(key)), (n_gen, key)
-        for key in ("rank", "crowding"):
+        for key in ("rank", "crowding", "n_gen", "n_iter"):
             assert np.array_equal(_data(ref.pop, key), _data(new.pop, key), equal_nan=True), (n_gen, key)
         assert ref.evaluator.n_eval == new.evaluator.n_eval
         assert ref.random_state.bit_generator.state == new.random_state.bit_generator.state, n_gen
@@ -76,6 +85,7 @@ def test_every_generation_equals_pymoo_nsga2(seed, constrained):
         infeasible_only += not feas.any()
         mixed += feas.any() and not feas.all()
     assert n_gen == 25
+    assert on_columns == n_gen - 1, "the generations after the first did not run on the columns"
     assert Counting.rounds > n_gen - 1, "no duplicate was ever refilled: the test does not reach that branch"
     if constrained:
         assert infeasible_only > 0 and mixed > 0, "the run never had an all-infeasible and a mixed population"
@@ -133,3 +143,68 @@ def test_study_run_gives_the_same_result_files_with_either_class(tmp_path, monke
         res = run_study(study(tmp_path, f"col{flag}", gens=5), progress=False)
         out[flag] = {n: (res.out / n).read_bytes() for n in ("front.csv", "criteria.csv")}
     assert out["1"] == out["0"]
+
+
+def _operator_problem(n_var=6):
+    """Bounds of different widths and one fixed variable (``xl == xu``: never crossed or mutated)."""
+    xl = np.array([0.0, -2.0, 1.0, 0.0, 5.0, -1.0][:n_var])
+    xu = np.array([1.0, 3.0, 1.0, 1e-3, 50.0, 1.0][:n_var])
+    return Problem(n_var=n_var, n_obj=2, xl=xl, xu=xu)
+
+
+def _parents(problem, rng, n):
+    """Random parents with exact copies, parents closer than SBX's 1e-14 and values on the bounds."""
+    xl, xu = problem.xl, problem.xu
+    X = xl + (xu - xl) * rng.random((2, n, problem.n_var))
+    X[1, : n // 4] = X[0, : n // 4]
+    X[1, n // 4: n // 3, 0] = X[0, n // 4: n // 3, 0] + 1e-15
+    X[0, n // 3: n // 2] = xl
+    X[1, n // 2: 2 * n // 3] = xu
+    return X
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_compiled_sbx_and_pm_equal_pymoo_bit_for_bit(seed):
+    """The compiled SBX and PM against pymoo's own operators from one seed: the same children and the same
+    random stream after them (as many draws, in the same order)."""
+    from pymoo.operators.crossover.sbx import SBX
+    problem, rng = _operator_problem(), np.random.default_rng(100 + seed)
+    X = _parents(problem, rng, 60)
+    for cx in (SBX(), SBX(eta=3, prob_var=0.9, prob_exch=0.5)):
+        ra, rb = np.random.default_rng(seed), np.random.default_rng(seed)
+        ref, got = cx._do(problem, X, random_state=ra), col.sbx(cx, problem, X, rb)
+        assert np.array_equal(ref, got, equal_nan=True)
+        assert not np.array_equal(got, X), "nothing crossed"
+        assert ra.bit_generator.state == rb.bit_generator.state
+    Y = X.reshape(-1, problem.n_var)
+    for mut in (PM(), PM(eta=3, prob=1.0, prob_var=0.7)):
+        ra, rb = np.random.default_rng(seed), np.random.default_rng(seed)
+        ref, got = mut._do(problem, Y, random_state=ra), col.pm(mut, problem, Y, rb)
+        assert np.array_equal(ref, got, equal_nan=True)
+        assert not np.array_equal(got, Y), "nothing mutated"
+        assert np.array_equal(got[:, 2], Y[:, 2])                      # the fixed variable
+        assert ra.bit_generator.state == rb.bit_generator.state
+
+
+@pytest.mark.parametrize("eps", [0.0, 1e-16, 1e-3])
+def test_duplicate_rows_equal_pymoo_also_at_the_threshold(eps):
+    """Rows at exactly ``eps`` (decided by cdist, as pymoo decides them), just inside and outside, exact
+    copies and NaN rows: the same rows as pymoo's ``DefaultDuplicateElimination``."""
+    from pymoo.core.duplicate import DefaultDuplicateElimination
+    from pymoo.core.population import Population
+    rng = np.random.default_rng(5)
+    X = rng.random((40, 3))
+    X[5] = X[1]
+    X[7] = X[2] + np.array([eps, 0.0, 0.0])
+    X[9] = X[3] + np.array([eps * (1 + 1e-9), 0.0, 0.0])
+    X[11] = X[4] + np.array([eps * (1 - 1e-9), 0.0, 0.0])
+    X[13, 1] = np.nan
+    X[14] = X[13]
+    other = np.vstack([X[20:25] + eps * 0.5, rng.random((5, 3))])
+    elim = DefaultDuplicateElimination(epsilon=eps)
+    for o in (None, other):
+        ref = elim._do(Population.new("X", X), None if o is None else Population.new("X", o),
+                       np.zeros(len(X), dtype=bool))
+        got = col.duplicate_rows(X, o, eps)
+        assert np.array_equal(ref, got)
+        assert got.any()

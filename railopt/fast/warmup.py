@@ -2,7 +2,8 @@
 
 ``python -m railopt.fast.warmup`` evaluates a few designs of two small
 synthetic batches (one with the bounce/pitch mirror, one without) through
-:func:`railopt.fast.evaluator.fast_stats`, so that every compiled
+:func:`railopt.fast.evaluator.fast_stats`, and steps NSGA-II a few generations
+(:mod:`railopt.fast.genetic`), so that every compiled
 specialisation a study uses is compiled once and cached next to the modules;
 a later ``railopt run`` then only loads them.  Prints the time taken.
 """
@@ -32,7 +33,29 @@ def warm_up() -> float:
     outputs = ["acc_L", "zD1", "zD2", "zDdot1", "Fc1", "Fa1"]
     for decouple in (True, False):                  # bounce/pitch basis and identity basis
         fast_stats(cl.sys, study.config.track, tau, outputs, ["zD1", "Fc1"], decouple=decouple, threads=1)
+    _nsga2_generations()
     return time.perf_counter() - t0
+
+
+def _nsga2_generations() -> None:
+    """A few NSGA-II generations on a toy problem: compiles :mod:`railopt.fast.genetic`."""
+    import numpy as np
+    from pymoo.core.problem import Problem
+
+    from ..optimize.nsga2 import make_nsga2
+
+    class Toy(Problem):
+        def __init__(self):
+            super().__init__(n_var=3, n_obj=2, n_ieq_constr=1, xl=np.zeros(3), xu=np.ones(3))
+
+        def _evaluate(self, X, out, *args, **kwargs):
+            out["F"] = np.column_stack([X[:, 0], 1.0 - X[:, 0] + X[:, 1]])
+            out["G"] = X[:, 2:] - 0.5
+
+    alg = make_nsga2(8)
+    alg.setup(Toy(), termination=("n_gen", 3), seed=0, verbose=False)
+    while alg.has_next():
+        alg.next()
 
 
 def main() -> int:

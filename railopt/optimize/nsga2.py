@@ -37,6 +37,7 @@ import numpy as np
 import pymoo
 from pymoo.algorithms.moo.nsga2 import NSGA2, binary_tournament
 from pymoo.core.duplicate import DefaultDuplicateElimination, default_attr
+from pymoo.core.evaluator import Evaluator
 from pymoo.core.individual import Individual
 from pymoo.core.mating import Mating
 from pymoo.core.population import Population
@@ -50,9 +51,10 @@ from pymoo.util.misc import cdist, random_permutations
 from pymoo.util.randomized_argsort import randomized_argsort
 
 from .. import env_off
+from ..fast import genetic
 
 __all__ = ["ColumnState", "ColumnNSGA2", "make_nsga2", "VERIFIED_PYMOO", "tournament_winners", "fresh_violation",
-           "population_columns", "duplicate_rows", "column_or_plain"]
+           "violation", "population_columns", "duplicate_rows", "column_or_plain", "sbx", "pm"]
 
 #: pymoo versions whose NSGA-II glue this module reproduces (checked by tests/test_nsga2.py)
 VERIFIED_PYMOO = ("0.6.2",)
@@ -71,21 +73,27 @@ _CV_SUMS = all(_CV[k]["scale"] is None and _CV[k]["pow"] is None and _CV[k]["fun
                for k in ("cv_ieq", "cv_eq"))
 
 
-def fresh_violation(pop: Population) -> tuple[np.ndarray, np.ndarray]:
-    """``CV`` and ``FEAS`` of just-evaluated individuals made by ``Population.new`` (pymoo's default
-    configuration), for all at once, and cached on them as their ``CV`` property caches it.
+def violation(G: np.ndarray, H: np.ndarray) -> np.ndarray:
+    """``calc_cv(G, H)`` of pymoo's default configuration for every row at once, (n x 1).
 
-    ``Individual.CV`` is ``calc_cv(G, H)``: the sum of ``max(0, g - eps)`` over the inequality constraints
-    plus the sum of ``max(0, |h| - eps)`` over the equality constraints, with pymoo's default ``eps``;
-    here the same sums run row by row along the contiguous axis, so the values are pymoo's to the bit
-    (the lockstep tests compare them).
+    ``Individual.CV`` is the sum of ``max(0, g - eps)`` over the inequality constraints plus the sum of
+    ``max(0, |h| - eps)`` over the equality constraints, with pymoo's default ``eps``; here the same
+    sums run row by row along the contiguous axis, so the values are pymoo's to the bit (the lockstep
+    tests compare them).
     """
-    n = len(pop)
-    G, H = pop.get("G", "H")
-    G, H = np.asarray(G, float).reshape(n, -1), np.asarray(H, float).reshape(n, -1)
+    n = len(G)
     ieq = np.sum(np.maximum(0.0, G - _CV["cv_ieq"]["eps"]), axis=1) if G.shape[1] else np.zeros(n)
     eq = np.sum(np.maximum(0.0, np.abs(H) - _CV["cv_eq"]["eps"]), axis=1) if H.shape[1] else 0.0
-    CV = (ieq + eq)[:, None]
+    return (ieq + eq)[:, None]
+
+
+def fresh_violation(pop: Population) -> tuple[np.ndarray, np.ndarray]:
+    """``CV`` and ``FEAS`` of just-evaluated individuals made by ``Population.new`` (pymoo's default
+    configuration, :func:`violation`), for all at once, and cached on them as their ``CV`` property
+    caches it."""
+    n = len(pop)
+    G, H = pop.get("G", "H")
+    CV = violation(np.asarray(G, float).reshape(n, -1), np.asarray(H, float).reshape(n, -1))
     for ind, v in zip(pop, CV):        # the property's setter (``Population.set`` would first evaluate the
         ind.CV = v.copy()              # getter through ``hasattr``, which computes what is being set)
     return CV, CV[:, 0] <= _CV["cv_eps"]
@@ -106,7 +114,23 @@ def population_columns(pop: Population, fresh: bool = False) -> dict:
 
 def duplicate_rows(X: np.ndarray, other: np.ndarray | None, epsilon: float) -> np.ndarray:
     """``DefaultDuplicateElimination._do`` on arrays: rows of ``X`` within ``epsilon`` of an earlier row
-    (``other`` None) or of a row of ``other``."""
+    (``other`` None) or of a row of ``other``.  The sums of squares are compiled
+    (:func:`railopt.fast.genetic.near_rows`); a pair too close to ``epsilon`` to call from them is
+    decided by SciPy's ``cdist``, as pymoo decides every pair."""
+    X = np.ascontiguousarray(X, dtype=float)
+    Y = X if other is None else np.ascontiguousarray(other, dtype=float)
+    near, doubt, complete = genetic.near_rows(X, Y, other is None, float(epsilon))
+    if not complete:
+        return _cdist_rows(X, other, epsilon)
+    for i, j in doubt:
+        if not near[i]:
+            d = cdist(X[i:i + 1], Y[j:j + 1])[0, 0]
+            near[i] = not np.isnan(d) and d <= epsilon
+    return near
+
+
+def _cdist_rows(X: np.ndarray, other: np.ndarray | None, epsilon: float) -> np.ndarray:
+    """pymoo's own duplicate test: every distance by ``cdist``."""
     if other is None:
         D = cdist(X, X)
         D[np.triu_indices(len(X))] = np.inf
@@ -123,28 +147,56 @@ def tournament_winners(P: np.ndarray, F: np.ndarray, CV: np.ndarray, crowding: n
     Deb's rules (Deb 2000; thesis section 6.2): the smaller constraint violation wins when either
     design is infeasible; between feasible designs the dominating one wins, and otherwise the
     larger crowding distance.  Ties are broken by ``random_state.choice([a, b])``, drawn in
-    tournament order exactly where pymoo draws them.
+    tournament order exactly where pymoo draws them (as the one ``integers(0, 2)`` draw that
+    ``Generator.choice`` makes for two items without weights); the comparisons are compiled
+    (:func:`railopt.fast.genetic.tournament`).
     """
-    a, b = P[:, 0], P[:, 1]
-    cva, cvb = CV[a, 0], CV[b, 0]
-    S = np.full(len(P), np.nan)
-    infeas = (cva > 0.0) | (cvb > 0.0)
-    S[infeas & (cva < cvb)] = a[infeas & (cva < cvb)]
-    S[infeas & (cva > cvb)] = b[infeas & (cva > cvb)]
-    tie = infeas & ~(cva < cvb) & ~(cva > cvb)
-    Fa, Fb = F[a], F[b]
-    a_better, b_better = (Fa < Fb).any(axis=1), (Fb < Fa).any(axis=1)
-    feas = ~infeas
-    a_dom, b_dom = feas & a_better & ~b_better, feas & b_better & ~a_better
-    S[a_dom], S[b_dom] = a[a_dom], b[b_dom]
-    open_ = feas & ~a_dom & ~b_dom
-    cda, cdb = crowding[a], crowding[b]
-    S[open_ & (cda > cdb)] = a[open_ & (cda > cdb)]
-    S[open_ & (cda < cdb)] = b[open_ & (cda < cdb)]
-    tie |= open_ & ~(cda > cdb) & ~(cda < cdb)
-    for i in np.flatnonzero(tie):
-        S[i] = random_state.choice([a[i], b[i]])
-    return S[:, None].astype(int, copy=False)
+    P = np.ascontiguousarray(P, dtype=np.int64)
+    S = genetic.tournament(P, np.ascontiguousarray(F, dtype=float), np.ascontiguousarray(CV, dtype=float),
+                           np.ascontiguousarray(crowding, dtype=float))
+    for i in np.flatnonzero(S < 0):
+        S[i] = P[i, random_state.integers(0, 2)]   # Generator.choice([a, b]): one integers(0, 2) draw
+    return S[:, None]
+
+
+def sbx(cx: SBX, problem, X: np.ndarray, random_state) -> np.ndarray:
+    """``SBX._do`` with two offspring (``cross_sbx``), its arithmetic compiled
+    (:mod:`railopt.fast.genetic`), its draws and powers taken here as pymoo takes them."""
+    rs, (_, n_matings, n_var) = random_state, X.shape
+    xl, xu = np.asarray(problem.xl, dtype=float), np.asarray(problem.xu, dtype=float)
+    eta, prob_var, prob_exch, prob_bin = get(cx.eta, cx.prob_var, cx.prob_exch, cx.prob_bin, size=(n_matings, 1))
+    rand = rs.random((len(prob_bin), 1))
+    prob_bin[rand > prob_exch] = 0.0
+    X = np.ascontiguousarray(X, dtype=float)
+    cross, sm, y1, y2, delta, beta, expo, e = genetic.sbx_pairs(
+        X, xl, xu, rs.random((n_matings, n_var)), _column(prob_var), _column(eta), 1.0e-14)
+    rand = rs.random(len(y1))
+    with np.errstate(all="ignore"):
+        base, branch, expo = genetic.sbx_alpha(np.power(beta, expo), rand, e)
+        power = np.power(base, expo)
+    return genetic.sbx_children(X, xl, xu, cross, sm, y1, y2, delta, power, branch, rs.random(len(y1)),
+                                _column(prob_bin))
+
+
+def pm(mut: PM, problem, X: np.ndarray, random_state) -> np.ndarray:
+    """``PM._do`` (``mut_pm``, not at least once), its arithmetic compiled, its draws and powers here."""
+    rs, (n, n_var) = random_state, X.shape
+    xl, xu = np.asarray(problem.xl, dtype=float), np.asarray(problem.xu, dtype=float)
+    X = np.ascontiguousarray(X, dtype=float)
+    eta = _column(get(mut.eta, size=n))
+    prob = _column(np.ones(n) * mut.get_prob_var(problem, size=n))
+    mask, k = genetic.pm_select(xl, xu, rs.random((n, n_var)), prob)
+    rand = rs.random(k)
+    with np.errstate(all="ignore"):
+        base, expo = genetic.pm_val(X, xl, xu, mask, rand, eta)
+        val, expo = genetic.pm_base(rand, np.power(base, expo), mask, eta)
+        power = np.power(val, expo)
+    return genetic.pm_apply(X, xl, xu, mask, rand, power)
+
+
+def _column(v) -> np.ndarray:
+    """A per-mating (or per-row) parameter as a contiguous float vector."""
+    return np.ascontiguousarray(np.asarray(v, dtype=float).reshape(-1))
 
 
 class ColumnState:
@@ -164,18 +216,97 @@ class ColumnState:
         return c
 
 
+def _rows(a, n: int) -> np.ndarray:
+    """Per-individual vectors as an (n x k) float array."""
+    return np.asarray(a, float).reshape(n, -1) if n else np.zeros((0, 0))
+
+
+def _stack(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.concatenate([a, b]) if len(a) and len(b) else (b if len(b) else a)
+
+
 class ColumnNSGA2(ColumnState, NSGA2):
-    """NSGA-II whose generation runs on arrays (pymoo 0.6.2's operators, draws and survivors)."""
+    """NSGA-II whose generation runs on arrays (pymoo 0.6.2's operators, draws and survivors).
 
-    #: the columns kept per individual
-    _KEYS = ("X", "F", "CV", "FEAS", "crowding")
+    Once initialised, :meth:`next` keeps the whole generation on the columns (offspring, their
+    evaluation, survival, the optimum) and builds the ``Population`` of ``Individual`` objects only when
+    something asks for ``pop`` or ``opt``; a callback that can read :meth:`population_arrays` needs none.
+    """
 
-    @staticmethod
-    def _read(pop: Population, fresh: bool = False) -> dict:
-        """:func:`population_columns` and the crowding distances (NaN where unset)."""
+    #: the columns kept per individual (``rank``, ``crowding``, ``n_gen``, ``n_iter``: NaN where unset)
+    _KEYS = ("X", "F", "G", "H", "CV", "FEAS", "crowding", "rank", "n_gen", "n_iter")
+    #: the survival data pymoo keeps in ``Individual.data``
+    _DATA = ("rank", "crowding", "n_gen", "n_iter")
+
+    def __init__(self, **kwargs):
+        self._pop = self._opt = self._lazy = self._opt_at = None
+        super().__init__(**kwargs)
+
+    # -- the population as columns, and as individuals only on demand ---------------------------------
+    @property
+    def pop(self) -> Population:
+        if self._lazy is not None:
+            self._pop = self._individuals(self._lazy)
+            self._cols, self._lazy = {**self._lazy, "pop": self._pop}, None
+        return self._pop
+
+    @pop.setter
+    def pop(self, value: Population) -> None:
+        self._pop, self._lazy = value, None
+
+    @property
+    def opt(self) -> Population:
+        if self._opt_at is not None:
+            self._opt, self._opt_at = self.pop[self._opt_at], None
+        return self._opt
+
+    @opt.setter
+    def opt(self, value: Population) -> None:
+        self._opt, self._opt_at = value, None
+
+    def _columns(self) -> dict:
+        return self._lazy if self._lazy is not None else super()._columns()
+
+    @classmethod
+    def _read(cls, pop: Population, fresh: bool = False) -> dict:
+        """:func:`population_columns`, ``G`` and ``H``, and the survival data (NaN where unset)."""
         c = population_columns(pop, fresh)
-        c["crowding"] = np.full(len(pop), np.nan) if fresh else _float_or_nan(pop.get("crowding"))
+        n = len(pop)
+        G, H = pop.get("G", "H")
+        c["G"], c["H"] = _rows(G, n), _rows(H, n)
+        for k in cls._DATA:
+            c[k] = _float_or_nan([ind.data.get(k) for ind in pop])
         return c
+
+    @classmethod
+    def _individuals(cls, c: dict) -> Population:
+        """The ``Population`` pymoo would hold for the columns ``c``: the same ``X``, ``F``, ``G``,
+        ``H``, ``CV`` and evaluated set on each individual, survival data where it is set."""
+        pop = Population.new("X", c["X"])
+        ints = {"rank", "n_gen", "n_iter"}
+        for i, ind in enumerate(pop):
+            ind.F, ind.G, ind.H, ind.CV = c["F"][i].copy(), c["G"][i].copy(), c["H"][i].copy(), c["CV"][i].copy()
+            ind.evaluated.update(("F", "G", "H"))
+            for k in cls._DATA:
+                v = c[k][i]
+                if not np.isnan(v):
+                    ind.data[k] = int(v) if k in ints else v
+        return pop
+
+    def population_arrays(self) -> dict | None:
+        """What ``railopt.optimize.runner.population_arrays`` reads from ``pop``, from the columns
+        (``None`` where the individuals are the current state)."""
+        c = self._lazy
+        if c is None:
+            return None
+        return {"X": c["X"].copy(), "F": c["F"].copy(), "G": c["G"].copy(), "CV": c["CV"].copy(),
+                **{f"data_{k}": c[k].copy() for k in self._DATA}}
+
+    @property
+    def _compiled(self) -> bool:
+        """SBX with two offspring and PM without ``at_least_once``: the variants :func:`sbx` and
+        :func:`pm` compile."""
+        return self.mating.crossover.n_offsprings == 2 and not self.mating.mutation.at_least_once
 
     # -- infill: pymoo's InfillCriterion.do + Mating._do + TournamentSelection + Crossover.do + Mutation.do
     def _mate(self, c: dict, n_offsprings: int) -> np.ndarray:
@@ -191,13 +322,13 @@ class ColumnNSGA2(ColumnState, NSGA2):
         Xp = np.empty(shape=(cx.n_offsprings, n_matings, problem.n_var), dtype=X.dtype)
         cross = rs.random(n_matings) < get(cx.prob, size=n_matings)
         if np.any(cross):
-            Q = cx._do(problem, X, random_state=rs)
+            Q = sbx(cx, problem, X, rs) if self._compiled else cx._do(problem, X, random_state=rs)
             Xp[:, cross] = Q[:, cross]
-        for k in np.flatnonzero(~cross):
+        if cx.n_offsprings == cx.n_parents:          # the parents themselves, no draw
+            Xp[:, ~cross] = X[:, ~cross]
+        for k in np.flatnonzero(~cross) if cx.n_offsprings != cx.n_parents else ():
             if cx.n_offsprings < cx.n_parents:
                 s = rs.choice(np.arange(cx.n_parents), size=cx.n_offsprings, replace=False)
-            elif cx.n_offsprings == cx.n_parents:
-                s = np.arange(cx.n_parents)
             else:
                 s = []
                 while len(s) < cx.n_offsprings:
@@ -205,7 +336,7 @@ class ColumnNSGA2(ColumnState, NSGA2):
                 s = s[:cx.n_offsprings]
             Xp[:, k] = np.copy(X[s, k])
         Xp = Xp.reshape(-1, X.shape[-1])
-        Xm = mut._do(problem, Xp, random_state=rs)
+        Xm = pm(mut, problem, Xp, rs) if self._compiled else mut._do(problem, Xp, random_state=rs)
         m = rs.random(size=len(Xp)) <= get(mut.prob, size=len(Xp))
         Xp[m] = Xm[m]
         return Xp
@@ -222,8 +353,9 @@ class ColumnNSGA2(ColumnState, NSGA2):
                 X = X[~duplicate_rows(X, other, self.eliminate_duplicates.epsilon)]
         return X
 
-    def _infill(self):
-        c = self._columns()
+    def _offspring(self, c: dict) -> np.ndarray:
+        """The unique offspring of a generation (mating repeated until there are enough, or pymoo's
+        limit of rounds)."""
         n_off, n_var = self.n_offsprings, self.problem.n_var
         off = np.empty((0, n_var))
         n_infills = 0
@@ -235,6 +367,10 @@ class ColumnNSGA2(ColumnState, NSGA2):
             n_infills += 1
             if n_infills >= self.mating.n_max_iterations:
                 break
+        return off
+
+    def _infill(self):
+        off = self._offspring(self._columns())
         if len(off) == 0:
             self.termination.force_termination = True
             return None
@@ -242,9 +378,11 @@ class ColumnNSGA2(ColumnState, NSGA2):
         return self._fresh
 
     # -- survival: pymoo's Survival.do + RankAndCrowding._do ------------------------------------------
-    def _rank_and_crowding(self, pop: Population, idx: np.ndarray, F: np.ndarray, n_survive: int,
-                           crowding: np.ndarray) -> np.ndarray:
-        """Survivors among ``pop[idx]`` (positions in ``pop``); sets rank and crowding as pymoo does."""
+    def _rank_and_crowding(self, idx: np.ndarray, F: np.ndarray, n_survive: int, rank: np.ndarray,
+                           crowding: np.ndarray, ranked: list) -> np.ndarray:
+        """Survivors among the rows ``idx``; the rank and crowding of every row of the fronts sorted are
+        written into the columns (and the rows appended to ``ranked``), as pymoo sets them on the
+        individuals."""
         surv = self.survival
         F = F[idx]
         survivors: list[int] = []
@@ -257,31 +395,40 @@ class ColumnNSGA2(ColumnState, NSGA2):
                                        random_state=self.random_state)[:-n_remove]
             else:
                 cd = surv.crowding_func.do(F[front, :], n_remove=0)
-            for j, i in enumerate(front):
-                pop[idx[i]].set("rank", k)
-                pop[idx[i]].set("crowding", cd[j])
+            rank[idx[front]] = k
             crowding[idx[front]] = cd
+            ranked.extend(idx[front])
             survivors.extend(front[I])
         return idx[np.asarray(survivors, dtype=int)]
 
-    def _survive(self, pop: Population, c: dict, n_survive: int) -> None:
-        """``self.pop`` and its columns after survival of ``pop`` (columns ``c``) to ``n_survive``."""
-        if len(pop) == 0:
-            self.pop, self._cols = pop, {**c, "pop": pop}
-            return
-        n_survive = min(n_survive, len(pop))
-        crowding = c["crowding"].copy()
+    def _survivors(self, c: dict, n_survive: int) -> tuple[np.ndarray, dict, list]:
+        """The rows of ``c`` that survive to ``n_survive``, ``c`` with the new rank and crowding, and the
+        rows ranked."""
+        n_survive = min(n_survive, len(c["X"]))
+        c, ranked = {**c, "rank": c["rank"].copy(), "crowding": c["crowding"].copy()}, []
         if self.survival.filter_infeasible and self.problem.has_constraints():
             feas, infeas = np.where(c["FEAS"])[0], np.where(~c["FEAS"])[0]
             infeas = infeas[np.argsort(c["CV"][infeas, 0])]
             keep = np.zeros(0, dtype=int) if len(feas) == 0 else \
-                self._rank_and_crowding(pop, feas, c["F"], min(len(feas), n_survive), crowding)
+                self._rank_and_crowding(feas, c["F"], min(len(feas), n_survive), c["rank"], c["crowding"], ranked)
             n_remaining = n_survive - len(keep)
             if n_remaining > 0:
                 keep = np.concatenate([keep, infeas[:n_remaining]])
         else:
-            keep = self._rank_and_crowding(pop, np.arange(len(pop)), c["F"], n_survive, crowding)
-        c = {**c, "crowding": crowding}
+            keep = self._rank_and_crowding(np.arange(len(c["X"])), c["F"], n_survive, c["rank"], c["crowding"],
+                                           ranked)
+        return keep, c, ranked
+
+    def _survive(self, pop: Population, c: dict, n_survive: int) -> None:
+        """``self.pop`` and its columns after survival of ``pop`` (columns ``c``) to ``n_survive``, with
+        rank and crowding set on the individuals ranked (pymoo's generation)."""
+        if len(pop) == 0:
+            self.pop, self._cols = pop, {**c, "pop": pop}
+            return
+        keep, c, ranked = self._survivors(c, n_survive)
+        for i in ranked:
+            pop[i].set("rank", int(c["rank"][i]))
+            pop[i].set("crowding", c["crowding"][i])
         self.pop = pop[keep]
         self._cols = {"pop": self.pop, **{k: c[k][keep] for k in self._KEYS}}
 
@@ -296,8 +443,51 @@ class ColumnNSGA2(ColumnState, NSGA2):
         o = self._read(infills, fresh=infills is self._fresh)
         self._fresh = None
         pop = Population.merge(self.pop, infills)
-        both = {k: np.concatenate([c[k], o[k]]) for k in self._KEYS}
-        self._survive(pop, both, self.pop_size)
+        self._survive(pop, {k: _stack(c[k], o[k]) for k in self._KEYS}, self.pop_size)
+
+    def _set_optimum(self, **kwargs):
+        """``NSGA2._set_optimum`` (the first front, or the least infeasible design), kept as positions
+        until ``opt`` is read."""
+        c = self._lazy
+        if c is None:
+            return super()._set_optimum(**kwargs)
+        self._opt = None
+        self._opt_at = np.flatnonzero(c["rank"] == 0) if c["FEAS"].any() else [int(np.argmin(c["CV"]))]
+
+    # -- the generation on the columns alone ---------------------------------------------------------
+    def _on_columns(self) -> bool:
+        """Whether :meth:`next` may run on the columns: initialised, and nothing that reads the
+        individuals of every generation (history, archive, an evaluator callback or other values)."""
+        ev = self.evaluator
+        return (self.is_initialized and not self.save_history and self.archive is None
+                and type(ev) is Evaluator and ev.callback is None
+                and list(ev.evaluate_values_of) == ["F", "G", "H"])
+
+    def next(self):
+        """pymoo's ``Algorithm.next`` (infill, evaluation, advance) on the columns once initialised."""
+        if not self._on_columns():
+            return super().next()
+        c = self._columns()
+        off = self._offspring(c)
+        if len(off) == 0:
+            self.termination.force_termination = True
+            return self.advance()
+        n = len(off)
+        out = self.problem.evaluate(off.copy(), return_values_of=self.evaluator.evaluate_values_of,
+                                    return_as_dictionary=True, algorithm=self)
+        self.evaluator.n_eval += n
+        G, H = _rows(out["G"], n), _rows(out["H"], n)
+        CV = violation(G, H)
+        o = {"X": off, "F": _rows(out["F"], n), "G": G, "H": H, "CV": CV, "FEAS": CV[:, 0] <= _CV["cv_eps"],
+             "crowding": np.full(n, np.nan), "rank": np.full(n, np.nan),
+             "n_gen": np.full(n, float(self.n_iter)), "n_iter": np.full(n, float(self.n_iter))}
+        self.off = None
+        keep, c, _ = self._survivors({k: _stack(c[k], o[k]) for k in self._KEYS}, self.pop_size)
+        self._pop, self._cols = None, None
+        self._lazy = {"pop": None, **{k: c[k][keep] for k in self._KEYS}}
+        self._post_advance()
+        if self.termination.has_terminated():
+            self.finalize()
 
 
 def _defaults(alg: NSGA2) -> bool:

@@ -137,6 +137,15 @@ def population_arrays(pop: Population) -> dict[str, np.ndarray]:
     return out
 
 
+def algorithm_arrays(algorithm) -> dict[str, np.ndarray]:
+    """:func:`population_arrays` of ``algorithm.pop``, or the same arrays from the algorithm's own
+    columns where it keeps them (:meth:`railopt.optimize.nsga2.ColumnNSGA2.population_arrays`), so
+    that no individuals are built for the history row and the checkpoint."""
+    own = getattr(algorithm, "population_arrays", None)
+    arrays = own() if own is not None else None
+    return population_arrays(algorithm.pop) if arrays is None else arrays
+
+
 def population_from_arrays(arrays: dict[str, np.ndarray]) -> Population:
     pop = Population.new("X", arrays["X"])
     n = len(arrays["X"])
@@ -272,8 +281,7 @@ class Recorder(Callback):
 
     def notify(self, algorithm):
         g = int(algorithm.n_iter)
-        pop = algorithm.pop
-        arrays = population_arrays(pop)
+        arrays = algorithm_arrays(algorithm)
         feas = arrays["CV"][:, 0] <= 0
         row = {"generation": g, "evaluations": int(algorithm.evaluator.n_eval), "feasible": int(feas.sum()),
                "elapsed_s": round(self.elapsed(), 3)}

@@ -1,0 +1,267 @@
+"""Compiled twins of the array arithmetic of pymoo 0.6.2's NSGA-II operators.
+
+:class:`railopt.optimize.nsga2.ColumnNSGA2` runs pymoo's generation on
+arrays; at population 100 what is left of its cost is the many small NumPy
+calls inside SBX (Deb & Agrawal 1995), polynomial mutation (Deb & Goyal
+1996), the binary tournament and the duplicate test.  The loops below do the
+same IEEE operations element by element in the same order, so their
+results are pymoo's to the bit.  Three things stay outside them, in the
+caller:
+
+* every random draw, made from the same generator in the same order and
+  with the same sizes as pymoo draws it;
+* every ``np.power``: NumPy may use a vectorised ``pow`` (SVML on AVX-512
+  machines) whose last bit can differ from the C library's, so the powers
+  are taken by NumPy on the gathered elements, as pymoo takes them;
+* the tie-breaking draws of the tournament, made one by one in tournament
+  order.
+
+``tests/test_nsga2.py`` runs pymoo's own class and the column class in
+lockstep and compares every generation bit for bit.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["sbx_pairs", "sbx_alpha", "sbx_children", "pm_select", "pm_val", "pm_base", "pm_apply",
+           "tournament", "near_rows"]
+
+
+@njit(cache=True, nogil=True)
+def sbx_pairs(X, xl, xu, r_var, prob_var, eta, eps):
+    """``cross_sbx`` up to its first power: the crossed variables and their SBX spreads.
+
+    ``X`` (2, n_matings, n_var) parents; ``r_var`` the draws for the variable mask, ``prob_var`` and
+    ``eta`` one per mating.  Returns the mask, ``y1 <= y2`` of each crossed pair, its bounds, ``delta``,
+    the spreads ``beta`` of both sides (2, k) and the exponent ``-(eta + 1)`` (2, k).
+    """
+    nm, nv = X.shape[1], X.shape[2]
+    cross = np.zeros((nm, nv), dtype=np.bool_)
+    k = 0
+    for i in range(nm):
+        for j in range(nv):
+            c = r_var[i, j] < prob_var[i]
+            if np.abs(X[0, i, j] - X[1, i, j]) <= eps or xl[j] == xu[j]:
+                c = False
+            cross[i, j] = c
+            k += c
+    y1, y2 = np.empty(k), np.empty(k)
+    lo, hi, e = np.empty(k), np.empty(k), np.empty(k)
+    sm = np.empty(k, dtype=np.bool_)
+    q = 0
+    for i in range(nm):
+        for j in range(nv):
+            if cross[i, j]:
+                p1, p2 = X[0, i, j], X[1, i, j]
+                sm[q] = p1 < p2
+                y1[q] = p1 if sm[q] else p2
+                y2[q] = p2 if sm[q] else p1
+                lo[q], hi[q], e[q] = xl[j], xu[j], eta[i]
+                q += 1
+    delta = y2 - y1
+    beta = np.empty((2, k))
+    expo = np.empty((2, k))
+    for q in range(k):
+        beta[0, q] = 1.0 + (2.0 * (y1[q] - lo[q]) / delta[q])
+        beta[1, q] = 1.0 + (2.0 * (hi[q] - y2[q]) / delta[q])
+        expo[0, q] = expo[1, q] = -(e[q] + 1.0)
+    return cross, sm, y1, y2, delta, beta, expo, e
+
+
+@njit(cache=True, nogil=True)
+def sbx_alpha(power, rand, e):
+    """``calc_betaq`` between its powers: ``alpha = 2 - beta^-(eta+1)``, the base of the second power
+    (``rand alpha`` where ``rand <= 1/alpha``, else ``1 / (2 - rand alpha)``), the branch taken
+    (1, 2, or 0 where neither comparison holds: NaN) and the exponent ``1 / (eta + 1)``."""
+    k = rand.shape[0]
+    base = np.empty((2, k))
+    branch = np.zeros((2, k), dtype=np.int8)
+    expo = np.empty((2, k))
+    for s in range(2):
+        for q in range(k):
+            alpha = 2.0 - power[s, q]
+            ra = rand[q] * alpha
+            if rand[q] <= (1.0 / alpha):
+                branch[s, q] = 1
+                base[s, q] = ra
+            else:
+                base[s, q] = 1.0 / (2.0 - ra)
+                if rand[q] > (1.0 / alpha):
+                    branch[s, q] = 2
+            expo[s, q] = 1.0 / (e[q] + 1.0)
+    return base, branch, expo
+
+
+@njit(cache=True, nogil=True)
+def sbx_children(X, xl, xu, cross, sm, y1, y2, delta, power, branch, r_bin, prob_bin):
+    """The rest of ``cross_sbx``: children, the exchange (``prob_bin`` per mating), the clamp."""
+    nm, nv = X.shape[1], X.shape[2]
+    Q = X.copy()
+    q = 0
+    for i in range(nm):
+        for j in range(nv):
+            if not cross[i, j]:
+                continue
+            b1 = power[0, q] if branch[0, q] else 0.0
+            b2 = power[1, q] if branch[1, q] else 0.0
+            c1 = 0.5 * ((y1[q] + y2[q]) - b1 * delta[q])
+            c2 = 0.5 * ((y1[q] + y2[q]) + b2 * delta[q])
+            ch1 = c1 if sm[q] else c2
+            ch2 = c2 if sm[q] else c1
+            if (r_bin[q] < prob_bin[i]) != (X[0, i, j] > X[1, i, j]):
+                ch1, ch2 = ch2, ch1
+            Q[0, i, j], Q[1, i, j] = ch1, ch2
+            q += 1
+    for p in range(2):
+        for i in range(nm):
+            for j in range(nv):
+                if Q[p, i, j] < xl[j]:
+                    Q[p, i, j] = xl[j]
+                if Q[p, i, j] > xu[j]:
+                    Q[p, i, j] = xu[j]
+    return Q
+
+
+@njit(cache=True, nogil=True)
+def pm_select(xl, xu, r_mut, prob):
+    """``mut_binomial`` and the fixed-variable rule of ``mut_pm``: the variables mutated (draws ``r_mut``
+    (n, n_var) against ``prob`` per row, never where ``xl == xu``) and their number."""
+    n, nv = r_mut.shape
+    mut = np.zeros((n, nv), dtype=np.bool_)
+    k = 0
+    for i in range(n):
+        for j in range(nv):
+            mut[i, j] = r_mut[i, j] < prob[i] and xl[j] != xu[j]
+            k += mut[i, j]
+    return mut, k
+
+
+@njit(cache=True, nogil=True)
+def pm_val(X, xl, xu, mut, rand, eta):
+    """The two bases of ``mut_pm``'s first power on the side ``rand`` picks, and its exponent."""
+    k = rand.shape[0]
+    xy, ex = np.empty(k), np.empty(k)
+    q = 0
+    for i in range(X.shape[0]):
+        for j in range(X.shape[1]):
+            if mut[i, j]:
+                if rand[q] <= 0.5:
+                    xy[q] = 1.0 - (X[i, j] - xl[j]) / (xu[j] - xl[j])
+                else:
+                    xy[q] = 1.0 - (xu[j] - X[i, j]) / (xu[j] - xl[j])
+                ex[q] = eta[i] + 1.0
+                q += 1
+    return xy, ex
+
+
+@njit(cache=True, nogil=True)
+def pm_base(rand, power, mut, eta):
+    """``val`` of ``mut_pm`` on either side, and the exponent ``1 / (eta + 1)``."""
+    k = rand.shape[0]
+    val, ex = np.empty(k), np.empty(k)
+    q = 0
+    for i in range(mut.shape[0]):
+        for j in range(mut.shape[1]):
+            if mut[i, j]:
+                r = rand[q]
+                if r <= 0.5:
+                    val[q] = 2.0 * r + (1.0 - 2.0 * r) * power[q]
+                else:
+                    val[q] = 2.0 * (1.0 - r) + 2.0 * (r - 0.5) * power[q]
+                ex[q] = 1.0 / (eta[i] + 1.0)
+                q += 1
+    return val, ex
+
+
+@njit(cache=True, nogil=True)
+def pm_apply(X, xl, xu, mut, rand, power):
+    """The rest of ``mut_pm``: ``deltaq``, the mutated values and both clamps."""
+    Xp = X.copy()
+    q = 0
+    for i in range(X.shape[0]):
+        for j in range(X.shape[1]):
+            if mut[i, j]:
+                d = power[q] - 1.0 if rand[q] <= 0.5 else 1.0 - power[q]
+                y = X[i, j] + d * (xu[j] - xl[j])
+                if y < xl[j]:
+                    y = xl[j]
+                if y > xu[j]:
+                    y = xu[j]
+                Xp[i, j] = y
+                q += 1
+    for i in range(X.shape[0]):
+        for j in range(X.shape[1]):
+            if Xp[i, j] < xl[j]:
+                Xp[i, j] = xl[j]
+            if Xp[i, j] > xu[j]:
+                Xp[i, j] = xu[j]
+    return Xp
+
+
+@njit(cache=True, nogil=True)
+def tournament(P, F, CV, crowding):
+    """pymoo's ``binary_tournament`` (``comp_by_dom_and_crowding``) without its tie draws: the winner of
+    each pair ``P[t] = (a, b)``, and the ties (winner -1) that the caller breaks in tournament order.
+
+    Deb's rules (Deb 2000; thesis section 6.2): the smaller violation wins when either design is
+    infeasible; between feasible designs the dominating one, otherwise the larger crowding distance.
+    """
+    n_t, n_obj = P.shape[0], F.shape[1]
+    S = np.empty(n_t, dtype=np.int64)
+    for t in range(n_t):
+        a, b = P[t, 0], P[t, 1]
+        cva, cvb = CV[a, 0], CV[b, 0]
+        S[t] = -1
+        if cva > 0.0 or cvb > 0.0:
+            if cva < cvb:
+                S[t] = a
+            elif cva > cvb:
+                S[t] = b
+            continue
+        a_better = b_better = False
+        for o in range(n_obj):
+            if F[a, o] < F[b, o]:
+                a_better = True
+            if F[b, o] < F[a, o]:
+                b_better = True
+        if a_better and not b_better:
+            S[t] = a
+        elif b_better and not a_better:
+            S[t] = b
+        elif crowding[a] > crowding[b]:
+            S[t] = a
+        elif crowding[a] < crowding[b]:
+            S[t] = b
+    return S
+
+
+@njit(cache=True, nogil=True)
+def near_rows(X, Y, lower, eps):
+    """Rows of ``X`` within Euclidean distance ``eps`` of a row of ``Y`` (``lower``: of an earlier row of
+    ``X`` itself, ``Y`` unused), decided on the sum of squares wherever it is clear of ``eps**2`` by a
+    relative margin of 1e-6 (a zero sum is a duplicate at any ``eps >= 0``); the pairs too close to call
+    are returned as ``(i, j)`` rows for the caller to decide with SciPy's ``cdist``, with ``False`` when
+    there were more than ``len(X)`` of them (then decide every row), and NaN distances never count."""
+    n, nv = X.shape
+    m = n if lower else Y.shape[0]
+    near = np.zeros(n, dtype=np.bool_)
+    doubt = np.full((n, 2), -1, dtype=np.int64)
+    nd = 0
+    hi, lo = (eps * (1.0 + 1e-6)) ** 2, (eps * (1.0 - 1e-6)) ** 2
+    for i in range(n):
+        for j in range(i if lower else m):
+            s = 0.0
+            for v in range(nv):
+                d = X[i, v] - (X[j, v] if lower else Y[j, v])
+                s += d * d
+            if s != s or s > hi:
+                continue
+            if s <= 0.0 or s < lo:
+                near[i] = True
+                break
+            if nd == n:
+                return near, doubt, False
+            doubt[nd, 0], doubt[nd, 1] = i, j
+            nd += 1
+    return near, doubt[:nd], True
