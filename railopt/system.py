@@ -116,7 +116,7 @@ def build_plant(values: Mapping[str, np.ndarray], config: Config) -> tuple[SSBat
         conn[f"v_net{i}"] = {f"zDdot{i}": 1.0}
         conn[f"F{i}"] = {f"F_net{i}": 1.0}
     # passive force less the inerter term: Fs = k0 zD + c0 zD' + F_net
-    blocks.append(static_gain(np.tile(np.eye(2, 4) + np.eye(2, 4, 2), (P, 1, 1)),
+    blocks.append(static_gain(np.eye(2, 4) + np.eye(2, 4, 2),       # one block for all designs
                               ("sFk1", "sFk2", "sFn1", "sFn2"), ("Fs1", "Fs2")))
     for i in (1, 2):
         conn[f"sFk{i}"] = {f"Fk{i}": 1.0}
@@ -148,7 +148,7 @@ def build(values: Mapping[str, np.ndarray], config: Config, ctrl: SSBatch | None
     act_spec = ACTUATORS[config.actuator]
     act = act_spec.build(values, plant, config.track) if act_spec.build else None
     if act is None:
-        act = static_gain(np.tile(np.eye(2), (P, 1, 1)), ("Fc_in1", "Fc_in2"), ("Fa1", "Fa2"))
+        act = static_gain(np.eye(2), ("Fc_in1", "Fc_in2"), ("Fa1", "Fa2"))
     conn: dict = {}
     for name in ctrl.inputs:
         if name not in open_inputs:

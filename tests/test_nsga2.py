@@ -208,3 +208,18 @@ def test_duplicate_rows_equal_pymoo_also_at_the_threshold(eps):
         got = col.duplicate_rows(X, o, eps)
         assert np.array_equal(ref, got)
         assert got.any()
+
+
+def test_warm_up_compiles_the_signatures_the_generation_uses():
+    """``make install`` compiles :mod:`railopt.fast.genetic` through the warm-up with stand-in arrays: the
+    NSGA-II generation must call every kernel with those same types (one signature each), or the first
+    run would compile again."""
+    from numba.core.registry import CPUDispatcher
+
+    from railopt.fast import genetic, warmup
+    warmup._genetic_kernels()
+    for _ in _lockstep(ColumnNSGA2, ColumnNSGA2, Plateau(True), 4, pop=16, gens=4):
+        pass
+    kernels = {n: getattr(genetic, n) for n in genetic.__all__}
+    assert all(isinstance(k, CPUDispatcher) for k in kernels.values())
+    assert {n: len(k.signatures) for n, k in kernels.items()} == {n: 1 for n in kernels}

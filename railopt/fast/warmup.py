@@ -2,8 +2,8 @@
 
 ``python -m railopt.fast.warmup`` evaluates a few designs of two small
 synthetic batches (one with the bounce/pitch mirror, one without) through
-:func:`railopt.fast.evaluator.fast_stats`, and steps NSGA-II a few generations
-(:mod:`railopt.fast.genetic`), so that every compiled
+:func:`railopt.fast.evaluator.fast_stats`, and runs the NSGA-II operator kernels
+(:mod:`railopt.fast.genetic` with the NSGA-II glue's argument types), so that every compiled
 specialisation a study uses is compiled once and cached next to the modules;
 a later ``railopt run`` then only loads them.  Prints the time taken.
 """
@@ -33,29 +33,33 @@ def warm_up() -> float:
     outputs = ["acc_L", "zD1", "zD2", "zDdot1", "Fc1", "Fa1"]
     for decouple in (True, False):                  # bounce/pitch basis and identity basis
         fast_stats(cl.sys, study.config.track, tau, outputs, ["zD1", "Fc1"], decouple=decouple, threads=1)
-    _nsga2_generations()
+    _genetic_kernels()
     return time.perf_counter() - t0
 
 
-def _nsga2_generations() -> None:
-    """A few NSGA-II generations on a toy problem: compiles :mod:`railopt.fast.genetic`."""
+def _genetic_kernels() -> None:
+    """The kernels of :mod:`railopt.fast.genetic` once each, with the argument types the NSGA-II glue
+    (:mod:`railopt.optimize.nsga2`) passes: contiguous float arrays, int64 pairs, the kernels' own masks."""
     import numpy as np
-    from pymoo.core.problem import Problem
 
-    from ..optimize.nsga2 import make_nsga2
-
-    class Toy(Problem):
-        def __init__(self):
-            super().__init__(n_var=3, n_obj=2, n_ieq_constr=1, xl=np.zeros(3), xu=np.ones(3))
-
-        def _evaluate(self, X, out, *args, **kwargs):
-            out["F"] = np.column_stack([X[:, 0], 1.0 - X[:, 0] + X[:, 1]])
-            out["G"] = X[:, 2:] - 0.5
-
-    alg = make_nsga2(8)
-    alg.setup(Toy(), termination=("n_gen", 3), seed=0, verbose=False)
-    while alg.has_next():
-        alg.next()
+    from . import genetic as g
+    rng = np.random.default_rng(0)
+    xl, xu = np.zeros(3), np.ones(3)
+    X = rng.random((2, 4, 3))
+    cross, sm, y1, y2, delta, beta, expo, e = g.sbx_pairs(X, xl, xu, rng.random((4, 3)), np.full(4, 0.5),
+                                                          np.full(4, 15.0), 1e-14)
+    rand = rng.random(len(y1))
+    base, branch, expo = g.sbx_alpha(np.power(beta, expo), rand, e)
+    g.sbx_children(X, xl, xu, cross, sm, y1, y2, delta, np.power(base, expo), branch, rand, np.full(4, 0.5))
+    Y = X.reshape(-1, 3)
+    mut, k = g.pm_select(xl, xu, rng.random(Y.shape), np.full(len(Y), 0.5))
+    rand, eta = rng.random(k), np.full(len(Y), 20.0)
+    base, expo = g.pm_val(Y, xl, xu, mut, rand, eta)
+    val, expo = g.pm_base(rand, np.power(base, expo), mut, eta)
+    g.pm_apply(Y, xl, xu, mut, rand, np.power(val, expo))
+    g.tournament(rng.integers(0, len(Y), (6, 2)), rng.random((len(Y), 2)), np.zeros((len(Y), 1)), rng.random(len(Y)))
+    for lower in (True, False):
+        g.near_rows(Y, Y[:3], lower, 1e-16)
 
 
 def main() -> int:
