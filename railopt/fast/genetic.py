@@ -139,9 +139,10 @@ def pm_select(xl, xu, r_mut, prob):
 
 @njit(cache=True, nogil=True)
 def pm_val(X, xl, xu, mut, rand, eta):
-    """The two bases of ``mut_pm``'s first power on the side ``rand`` picks, and its exponent."""
+    """The base ``1 - delta`` of ``mut_pm``'s first power on the side ``rand`` picks for each mutated
+    variable, its exponent ``eta + 1``, and the ``eta`` of its row."""
     k = rand.shape[0]
-    xy, ex = np.empty(k), np.empty(k)
+    xy, ex, e = np.empty(k), np.empty(k), np.empty(k)
     q = 0
     for i in range(X.shape[0]):
         for j in range(X.shape[1]):
@@ -150,27 +151,24 @@ def pm_val(X, xl, xu, mut, rand, eta):
                     xy[q] = 1.0 - (X[i, j] - xl[j]) / (xu[j] - xl[j])
                 else:
                     xy[q] = 1.0 - (xu[j] - X[i, j]) / (xu[j] - xl[j])
-                ex[q] = eta[i] + 1.0
+                e[q] = eta[i]
+                ex[q] = e[q] + 1.0
                 q += 1
-    return xy, ex
+    return xy, ex, e
 
 
 @njit(cache=True, nogil=True)
-def pm_base(rand, power, mut, eta):
+def pm_base(rand, power, e):
     """``val`` of ``mut_pm`` on either side, and the exponent ``1 / (eta + 1)``."""
     k = rand.shape[0]
     val, ex = np.empty(k), np.empty(k)
-    q = 0
-    for i in range(mut.shape[0]):
-        for j in range(mut.shape[1]):
-            if mut[i, j]:
-                r = rand[q]
-                if r <= 0.5:
-                    val[q] = 2.0 * r + (1.0 - 2.0 * r) * power[q]
-                else:
-                    val[q] = 2.0 * (1.0 - r) + 2.0 * (r - 0.5) * power[q]
-                ex[q] = 1.0 / (eta[i] + 1.0)
-                q += 1
+    for q in range(k):
+        r = rand[q]
+        if r <= 0.5:
+            val[q] = 2.0 * r + (1.0 - 2.0 * r) * power[q]
+        else:
+            val[q] = 2.0 * (1.0 - r) + 2.0 * (r - 0.5) * power[q]
+        ex[q] = 1.0 / (e[q] + 1.0)
     return val, ex
 
 

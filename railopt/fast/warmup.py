@@ -54,8 +54,8 @@ def _genetic_kernels() -> None:
     Y = X.reshape(-1, 3)
     mut, k = g.pm_select(xl, xu, rng.random(Y.shape), np.full(len(Y), 0.5))
     rand, eta = rng.random(k), np.full(len(Y), 20.0)
-    base, expo = g.pm_val(Y, xl, xu, mut, rand, eta)
-    val, expo = g.pm_base(rand, np.power(base, expo), mut, eta)
+    base, expo, e = g.pm_val(Y, xl, xu, mut, rand, eta)
+    val, expo = g.pm_base(rand, np.power(base, expo), e)
     g.pm_apply(Y, xl, xu, mut, rand, np.power(val, expo))
     g.tournament(rng.integers(0, len(Y), (6, 2)), rng.random((len(Y), 2)), np.zeros((len(Y), 1)), rng.random(len(Y)))
     for lower in (True, False):

@@ -188,8 +188,8 @@ def pm(mut: PM, problem, X: np.ndarray, random_state) -> np.ndarray:
     mask, k = genetic.pm_select(xl, xu, rs.random((n, n_var)), prob)
     rand = rs.random(k)
     with np.errstate(all="ignore"):
-        base, expo = genetic.pm_val(X, xl, xu, mask, rand, eta)
-        val, expo = genetic.pm_base(rand, np.power(base, expo), mask, eta)
+        base, expo, e = genetic.pm_val(X, xl, xu, mask, rand, eta)
+        val, expo = genetic.pm_base(rand, np.power(base, expo), e)
         power = np.power(val, expo)
     return genetic.pm_apply(X, xl, xu, mask, rand, power)
 
