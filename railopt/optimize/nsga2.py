@@ -6,24 +6,27 @@ its operators, and every operator reads the values it needs back out of
 those objects one individual at a time (selection: ``CV``, ``F``, rank and
 crowding per tournament; crossover: ``X`` per parent; mutation and
 duplicate elimination: ``X``; survival: ``F``, ``CV``, ``FEAS``).  At
-population 100 that glue costs 8-12 ms a generation, a third of a
+population 100 that glue cost 8-12 ms a generation, a third of a
 ``railopt run``.
 
-:class:`ColumnNSGA2` is that algorithm with its two generation steps,
-``_infill`` (tournament, SBX, polynomial mutation, duplicate elimination,
-repeated until the offspring are unique) and ``_advance`` (merge, split by
-feasibility, non-dominated rank and crowding), written on the columns ``X``,
-``F``, ``CV``, ``FEAS`` and crowding of the population, kept from one
-generation to the next.  The arithmetic is still pymoo's own: it calls the
-same operator objects' array kernels (``SBX._do``, ``PM._do``,
-``NonDominatedSorting.do``, the crowding function,
-``randomized_argsort``, ``random_permutations``, ``cdist``) with the same
-random generator in the same order, so a seeded run gives the same
-designs, bit for bit, as pymoo's class (``tests/test_nsga2.py`` compares
-them on constrained problems, with ties, duplicates and infeasible
-generations).  The population handed to the evaluator, the callback and
-the checkpoint is still a pymoo ``Population`` with rank and crowding set
-on its individuals as pymoo sets them.
+:class:`ColumnNSGA2` is that algorithm with its generation written on the
+columns ``X``, ``F``, ``G``, ``H``, ``CV``, ``FEAS``, rank, crowding and
+``n_gen``/``n_iter`` of the population, kept from one generation to the
+next: the offspring (tournament, SBX, polynomial mutation, duplicate
+elimination, repeated until they are unique), their evaluation, and the
+survival (merge, split by feasibility, non-dominated rank and crowding).
+The arithmetic is pymoo's: the tournament, SBX, mutation and duplicate test
+as compiled loops doing the same IEEE operations in the same order
+(:mod:`railopt.fast.genetic`), with every random draw and every power taken
+here from NumPy where pymoo takes them; ``NonDominatedSorting.do``, the
+crowding function, ``randomized_argsort`` and ``random_permutations``
+called as pymoo calls them.  A seeded run gives the same designs, bit for
+bit, as pymoo's class (``tests/test_nsga2.py`` steps both in lockstep on
+constrained problems, with ties, duplicates and infeasible generations).
+Once initialised, :meth:`ColumnNSGA2.next` builds no ``Individual`` at all;
+``pop`` and ``opt`` become pymoo ``Population`` objects, with what pymoo
+would have set on each individual, only when they are read, and the
+history row and checkpoint read :meth:`ColumnNSGA2.population_arrays`.
 
 The glue it replaces is pymoo 0.6.2's; :func:`make_nsga2` uses it only for
 the versions in :data:`VERIFIED_PYMOO` and for the default operators, and
