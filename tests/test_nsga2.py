@@ -220,6 +220,6 @@ def test_warm_up_compiles_the_signatures_the_generation_uses():
     warmup._genetic_kernels()
     for _ in _lockstep(ColumnNSGA2, ColumnNSGA2, Plateau(True), 4, pop=16, gens=4):
         pass
-    kernels = {n: getattr(genetic, n) for n in genetic.__all__}
-    assert all(isinstance(k, CPUDispatcher) for k in kernels.values())
+    kernels = {n: k for n, k in vars(genetic).items() if isinstance(k, CPUDispatcher)}
+    assert len(kernels) >= 9
     assert {n: len(k.signatures) for n, k in kernels.items()} == {n: 1 for n in kernels}

@@ -5,16 +5,16 @@ arrays; at population 100 what is left of its cost is the many small NumPy
 calls inside SBX (Deb & Agrawal 1995), polynomial mutation (Deb & Goyal
 1996), the binary tournament and the duplicate test.  The loops below do the
 same IEEE operations element by element in the same order, so their
-results are pymoo's to the bit.  Three things stay outside them, in the
-caller:
+results are pymoo's to the bit.  Three things stay outside the loops:
 
 * every random draw, made from the same generator in the same order and
-  with the same sizes as pymoo draws it;
+  with the same sizes as pymoo draws it (:func:`cross_sbx` and
+  :func:`mut_pm` run the loops between the draws);
 * every ``np.power``: NumPy may use a vectorised ``pow`` (SVML on AVX-512
   machines) whose last bit can differ from the C library's, so the powers
   are taken by NumPy on the gathered elements, as pymoo takes them;
 * the tie-breaking draws of the tournament, made one by one in tournament
-  order.
+  order by the caller.
 
 ``tests/test_nsga2.py`` runs pymoo's own class and the column class in
 lockstep and compares every generation bit for bit.
@@ -24,8 +24,46 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["sbx_pairs", "sbx_alpha", "sbx_children", "pm_select", "pm_val", "pm_base", "pm_apply",
-           "tournament", "near_rows"]
+__all__ = ["cross_sbx", "mut_pm", "sbx_pairs", "sbx_alpha", "sbx_children", "pm_select", "pm_val", "pm_base",
+           "pm_apply", "tournament", "near_rows"]
+
+
+def _vector(v) -> np.ndarray:
+    """A per-mating (or per-row) parameter as a contiguous float vector."""
+    return np.ascontiguousarray(np.asarray(v, dtype=float).reshape(-1))
+
+
+def cross_sbx(X, xl, xu, eta, prob_var, prob_bin, random_state, eps=1.0e-14):
+    """pymoo's ``cross_sbx`` (two offspring): the kernels below between its draws and powers.
+
+    ``X`` (2, n_matings, n_var) parents; ``eta``, ``prob_var``, ``prob_bin`` one per mating.
+    """
+    rs, (_, n_matings, n_var) = random_state, X.shape
+    X, xl, xu = (np.ascontiguousarray(a, dtype=float) for a in (X, xl, xu))
+    cross, sm, y1, y2, delta, beta, expo, e = sbx_pairs(X, xl, xu, rs.random((n_matings, n_var)),
+                                                        _vector(prob_var), _vector(eta), eps)
+    rand = rs.random(len(y1))
+    with np.errstate(all="ignore"):
+        base, branch, expo = sbx_alpha(np.power(beta, expo), rand, e)
+        power = np.power(base, expo)
+    return sbx_children(X, xl, xu, cross, sm, y1, y2, delta, power, branch, rs.random(len(y1)), _vector(prob_bin))
+
+
+def mut_pm(X, xl, xu, eta, prob, random_state):
+    """pymoo's ``mut_pm`` (not at least once): the kernels below between its draws and powers.
+
+    ``X`` (n, n_var); ``eta`` and ``prob`` (the per-variable probability) one per row.
+    """
+    rs, (n, n_var) = random_state, X.shape
+    X, xl, xu = (np.ascontiguousarray(a, dtype=float) for a in (X, xl, xu))
+    eta = _vector(eta)
+    mask, k = pm_select(xl, xu, rs.random((n, n_var)), _vector(prob))
+    rand = rs.random(k)
+    with np.errstate(all="ignore"):
+        base, expo, e = pm_val(X, xl, xu, mask, rand, eta)
+        val, expo = pm_base(rand, np.power(base, expo), e)
+        power = np.power(val, expo)
+    return pm_apply(X, xl, xu, mask, rand, power)
 
 
 @njit(cache=True, nogil=True)

@@ -39,24 +39,16 @@ def warm_up() -> float:
 
 def _genetic_kernels() -> None:
     """The kernels of :mod:`railopt.fast.genetic` once each, with the argument types the NSGA-II glue
-    (:mod:`railopt.optimize.nsga2`) passes: contiguous float arrays, int64 pairs, the kernels' own masks."""
+    (:mod:`railopt.optimize.nsga2`) passes: float arrays and vectors, int64 pairs."""
     import numpy as np
 
     from . import genetic as g
     rng = np.random.default_rng(0)
     xl, xu = np.zeros(3), np.ones(3)
     X = rng.random((2, 4, 3))
-    cross, sm, y1, y2, delta, beta, expo, e = g.sbx_pairs(X, xl, xu, rng.random((4, 3)), np.full(4, 0.5),
-                                                          np.full(4, 15.0), 1e-14)
-    rand = rng.random(len(y1))
-    base, branch, expo = g.sbx_alpha(np.power(beta, expo), rand, e)
-    g.sbx_children(X, xl, xu, cross, sm, y1, y2, delta, np.power(base, expo), branch, rand, np.full(4, 0.5))
+    g.cross_sbx(X, xl, xu, np.full((4, 1), 15.0), np.full((4, 1), 0.5), np.full((4, 1), 0.5), rng)
     Y = X.reshape(-1, 3)
-    mut, k = g.pm_select(xl, xu, rng.random(Y.shape), np.full(len(Y), 0.5))
-    rand, eta = rng.random(k), np.full(len(Y), 20.0)
-    base, expo, e = g.pm_val(Y, xl, xu, mut, rand, eta)
-    val, expo = g.pm_base(rand, np.power(base, expo), e)
-    g.pm_apply(Y, xl, xu, mut, rand, np.power(val, expo))
+    g.mut_pm(Y, xl, xu, np.full(len(Y), 20.0), np.full(len(Y), 0.5), rng)
     g.tournament(rng.integers(0, len(Y), (6, 2)), rng.random((len(Y), 2)), np.zeros((len(Y), 1)), rng.random(len(Y)))
     for lower in (True, False):
         g.near_rows(Y, Y[:3], lower, 1e-16)

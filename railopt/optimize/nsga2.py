@@ -18,7 +18,7 @@ survival (merge, split by feasibility, non-dominated rank and crowding).
 The arithmetic is pymoo's: the tournament, SBX, mutation and duplicate test
 as compiled loops doing the same IEEE operations in the same order
 (:mod:`railopt.fast.genetic`), with every random draw and every power taken
-here from NumPy where pymoo takes them; ``NonDominatedSorting.do``, the
+from NumPy where pymoo takes them; ``NonDominatedSorting.do``, the
 crowding function, ``randomized_argsort`` and ``random_permutations``
 called as pymoo calls them.  A seeded run gives the same designs, bit for
 bit, as pymoo's class (``tests/test_nsga2.py`` steps both in lockstep on
@@ -55,6 +55,7 @@ from pymoo.util.randomized_argsort import randomized_argsort
 
 from .. import env_off
 from ..fast import genetic
+from .population import SURVIVAL_DATA, individuals
 
 __all__ = ["ColumnState", "ColumnNSGA2", "make_nsga2", "VERIFIED_PYMOO", "tournament_winners", "fresh_violation",
            "violation", "population_columns", "duplicate_rows", "column_or_plain", "sbx", "pm"]
@@ -163,43 +164,21 @@ def tournament_winners(P: np.ndarray, F: np.ndarray, CV: np.ndarray, crowding: n
 
 
 def sbx(cx: SBX, problem, X: np.ndarray, random_state) -> np.ndarray:
-    """``SBX._do`` with two offspring (``cross_sbx``), its arithmetic compiled
-    (:mod:`railopt.fast.genetic`), its draws and powers taken here as pymoo takes them."""
-    rs, (_, n_matings, n_var) = random_state, X.shape
-    xl, xu = np.asarray(problem.xl, dtype=float), np.asarray(problem.xu, dtype=float)
-    eta, prob_var, prob_exch, prob_bin = get(cx.eta, cx.prob_var, cx.prob_exch, cx.prob_bin, size=(n_matings, 1))
-    rand = rs.random((len(prob_bin), 1))
+    """``SBX._do`` with two offspring: its parameters and exchange draw as pymoo takes them, then
+    :func:`railopt.fast.genetic.cross_sbx`."""
+    eta, prob_var, prob_exch, prob_bin = get(cx.eta, cx.prob_var, cx.prob_exch, cx.prob_bin,
+                                             size=(X.shape[1], 1))
+    rand = random_state.random((len(prob_bin), 1))
     prob_bin[rand > prob_exch] = 0.0
-    X = np.ascontiguousarray(X, dtype=float)
-    cross, sm, y1, y2, delta, beta, expo, e = genetic.sbx_pairs(
-        X, xl, xu, rs.random((n_matings, n_var)), _column(prob_var), _column(eta), 1.0e-14)
-    rand = rs.random(len(y1))
-    with np.errstate(all="ignore"):
-        base, branch, expo = genetic.sbx_alpha(np.power(beta, expo), rand, e)
-        power = np.power(base, expo)
-    return genetic.sbx_children(X, xl, xu, cross, sm, y1, y2, delta, power, branch, rs.random(len(y1)),
-                                _column(prob_bin))
+    return genetic.cross_sbx(X, problem.xl, problem.xu, eta, prob_var, prob_bin, random_state)
 
 
 def pm(mut: PM, problem, X: np.ndarray, random_state) -> np.ndarray:
-    """``PM._do`` (``mut_pm``, not at least once), its arithmetic compiled, its draws and powers here."""
-    rs, (n, n_var) = random_state, X.shape
-    xl, xu = np.asarray(problem.xl, dtype=float), np.asarray(problem.xu, dtype=float)
-    X = np.ascontiguousarray(X, dtype=float)
-    eta = _column(get(mut.eta, size=n))
-    prob = _column(np.ones(n) * mut.get_prob_var(problem, size=n))
-    mask, k = genetic.pm_select(xl, xu, rs.random((n, n_var)), prob)
-    rand = rs.random(k)
-    with np.errstate(all="ignore"):
-        base, expo, e = genetic.pm_val(X, xl, xu, mask, rand, eta)
-        val, expo = genetic.pm_base(rand, np.power(base, expo), e)
-        power = np.power(val, expo)
-    return genetic.pm_apply(X, xl, xu, mask, rand, power)
-
-
-def _column(v) -> np.ndarray:
-    """A per-mating (or per-row) parameter as a contiguous float vector."""
-    return np.ascontiguousarray(np.asarray(v, dtype=float).reshape(-1))
+    """``PM._do`` (not at least once): its parameters as pymoo takes them, then
+    :func:`railopt.fast.genetic.mut_pm`."""
+    n = len(X)
+    return genetic.mut_pm(X, problem.xl, problem.xu, get(mut.eta, size=n),
+                          np.ones(n) * mut.get_prob_var(problem, size=n), random_state)
 
 
 class ColumnState:
@@ -239,7 +218,7 @@ class ColumnNSGA2(ColumnState, NSGA2):
     #: the columns kept per individual (``rank``, ``crowding``, ``n_gen``, ``n_iter``: NaN where unset)
     _KEYS = ("X", "F", "G", "H", "CV", "FEAS", "crowding", "rank", "n_gen", "n_iter")
     #: the survival data pymoo keeps in ``Individual.data``
-    _DATA = ("rank", "crowding", "n_gen", "n_iter")
+    _DATA = SURVIVAL_DATA
 
     def __init__(self, **kwargs):
         self._pop = self._opt = self._lazy = self._opt_at = None
@@ -249,7 +228,8 @@ class ColumnNSGA2(ColumnState, NSGA2):
     @property
     def pop(self) -> Population:
         if self._lazy is not None:
-            self._pop = self._individuals(self._lazy)
+            c = self._lazy
+            self._pop = individuals(c["X"], c["F"], c["G"], c["H"], c["CV"], {k: c[k] for k in self._DATA})
             self._cols, self._lazy = {**self._lazy, "pop": self._pop}, None
         return self._pop
 
@@ -280,21 +260,6 @@ class ColumnNSGA2(ColumnState, NSGA2):
         for k in cls._DATA:
             c[k] = _float_or_nan([ind.data.get(k) for ind in pop])
         return c
-
-    @classmethod
-    def _individuals(cls, c: dict) -> Population:
-        """The ``Population`` pymoo would hold for the columns ``c``: the same ``X``, ``F``, ``G``,
-        ``H``, ``CV`` and evaluated set on each individual, survival data where it is set."""
-        pop = Population.new("X", c["X"])
-        ints = {"rank", "n_gen", "n_iter"}
-        for i, ind in enumerate(pop):
-            ind.F, ind.G, ind.H, ind.CV = c["F"][i].copy(), c["G"][i].copy(), c["H"][i].copy(), c["CV"][i].copy()
-            ind.evaluated.update(("F", "G", "H"))
-            for k in cls._DATA:
-                v = c[k][i]
-                if not np.isnan(v):
-                    ind.data[k] = int(v) if k in ints else v
-        return pop
 
     def population_arrays(self) -> dict | None:
         """What ``railopt.optimize.runner.population_arrays`` reads from ``pop``, from the columns
@@ -329,15 +294,16 @@ class ColumnNSGA2(ColumnState, NSGA2):
             Xp[:, cross] = Q[:, cross]
         if cx.n_offsprings == cx.n_parents:          # the parents themselves, no draw
             Xp[:, ~cross] = X[:, ~cross]
-        for k in np.flatnonzero(~cross) if cx.n_offsprings != cx.n_parents else ():
-            if cx.n_offsprings < cx.n_parents:
-                s = rs.choice(np.arange(cx.n_parents), size=cx.n_offsprings, replace=False)
-            else:
-                s = []
-                while len(s) < cx.n_offsprings:
-                    s.extend(rs.permutation(cx.n_parents))
-                s = s[:cx.n_offsprings]
-            Xp[:, k] = np.copy(X[s, k])
+        else:
+            for k in np.flatnonzero(~cross):
+                if cx.n_offsprings < cx.n_parents:
+                    s = rs.choice(np.arange(cx.n_parents), size=cx.n_offsprings, replace=False)
+                else:
+                    s = []
+                    while len(s) < cx.n_offsprings:
+                        s.extend(rs.permutation(cx.n_parents))
+                    s = s[:cx.n_offsprings]
+                Xp[:, k] = np.copy(X[s, k])
         Xp = Xp.reshape(-1, X.shape[-1])
         Xm = pm(mut, problem, Xp, rs) if self._compiled else mut._do(problem, Xp, random_state=rs)
         m = rs.random(size=len(Xp)) <= get(mut.prob, size=len(Xp))

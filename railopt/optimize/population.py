@@ -22,7 +22,7 @@ import threading
 import numpy as np
 from pymoo.core.population import Population
 
-__all__ = ["fast_get", "fast_population_access"]
+__all__ = ["fast_get", "fast_population_access", "SURVIVAL_DATA", "individuals"]
 
 _ORIGINAL_GET = Population.get
 _LOCK = threading.Lock()
@@ -61,3 +61,22 @@ def fast_population_access():
             _DEPTH -= 1
             if _DEPTH == 0:
                 Population.get = _ORIGINAL_GET
+
+
+#: the survival data pymoo's NSGA-II keeps in ``Individual.data`` (NaN in arrays where unset)
+SURVIVAL_DATA = ("rank", "crowding", "n_gen", "n_iter")
+
+
+def individuals(X: np.ndarray, F: np.ndarray, G: np.ndarray, H: np.ndarray, CV: np.ndarray,
+                data: dict[str, np.ndarray]) -> Population:
+    """The ``Population`` pymoo would hold for these arrays: ``X``, ``F``, ``G``, ``H`` and ``CV`` (one
+    row per individual, copied), ``F, G, H`` marked evaluated, and the survival data of ``data`` where
+    it is not NaN (``crowding`` a float, the others integers)."""
+    pop = Population.new("X", X)
+    for i, ind in enumerate(pop):
+        ind.F, ind.G, ind.H, ind.CV = F[i].copy(), G[i].copy(), H[i].copy(), CV[i].copy()
+        ind.evaluated.update(("F", "G", "H"))
+        for k, a in data.items():
+            if not np.isnan(a[i]):
+                ind.data[k] = float(a[i]) if k == "crowding" else int(a[i])
+    return pop

@@ -63,7 +63,7 @@ from ..rundir import RunFolder, RunFolderError
 from ..rundir import oserror as rundir_oserror
 from ..study import Study, StudyError
 from . import criteria as crit
-from .population import fast_population_access
+from .population import SURVIVAL_DATA, fast_population_access, individuals
 from .nsga2 import make_nsga2
 from .problem import StudyProblem, decode, encode, evaluate_chunk
 from .references import Reference, check_reference_paths, fs0_reference, passive_reference, s0_reference
@@ -118,7 +118,7 @@ def fingerprint(study: Study, penalty: float | None) -> str:
 
 # ----------------------------------------------------------------------------- state
 
-_DATA_KEYS = ("rank", "crowding", "n_gen", "n_iter")
+_DATA_KEYS = SURVIVAL_DATA
 
 
 def population_arrays(pop: Population) -> dict[str, np.ndarray]:
@@ -147,20 +147,9 @@ def algorithm_arrays(algorithm) -> dict[str, np.ndarray]:
 
 
 def population_from_arrays(arrays: dict[str, np.ndarray]) -> Population:
-    pop = Population.new("X", arrays["X"])
     n = len(arrays["X"])
-    for i, ind in enumerate(pop):
-        ind.F = arrays["F"][i].copy()
-        ind.G = arrays["G"][i].copy()
-        ind.H = np.zeros(0)
-        ind.CV = arrays["CV"][i].copy()
-        ind.evaluated.update({"F", "G", "H"})
-        for k in _DATA_KEYS:
-            a = arrays.get(f"data_{k}")
-            if a is not None and len(a) == n and not np.isnan(a[i]):
-                v = a[i]
-                ind.data[k] = int(v) if k != "crowding" else float(v)
-    return pop
+    data = {k: a for k in _DATA_KEYS if (a := arrays.get(f"data_{k}")) is not None and len(a) == n}
+    return individuals(arrays["X"], arrays["F"], arrays["G"], np.zeros((n, 0)), arrays["CV"], data)
 
 
 _HIST_INT = ("generation", "evaluations", "feasible", "front_size")
