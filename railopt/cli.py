@@ -4,8 +4,11 @@ Commands of other concerns register themselves from their own modules
 (:mod:`railopt.cli_optimize`, :mod:`railopt.cli_plot`, :mod:`railopt.cli_quarter`,
 :mod:`railopt.cli_export`).  Help is plain text (no rich markup, so ``a:b:n`` stays as
 written) with plain metavars (``STUDY``, ``N``, ``PATH``); ``--version`` prints the version.
+
+The command modules are written without ``from __future__ import annotations``: typer reads the
+signature of every command each time it builds the command line, and string annotations made it
+evaluate them all (about 18 ms of every ``railopt`` call).
 """
-from __future__ import annotations
 
 import json
 import sys

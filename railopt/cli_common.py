@@ -4,7 +4,6 @@ A user error (a bad study file, a missing results folder, a wrong option) is
 one line on stderr, ``error: <file>: <key>: <message>``, and exit status 2;
 never a traceback.
 """
-from __future__ import annotations
 
 import typer
 

@@ -2,7 +2,6 @@
 
 Thin: parse, call :mod:`railopt.export`, print the files written.
 """
-from __future__ import annotations
 
 from pathlib import Path
 from typing import Annotated, Optional

@@ -4,7 +4,6 @@ Thin: parse, call :mod:`railopt.optimize`, print.  Every study problem is one
 line ``error: file: key: message`` on stderr with exit code 2; ``compare``
 exits 0 within tolerance and 1 outside, with a one-line reason.
 """
-from __future__ import annotations
 
 import json
 from pathlib import Path

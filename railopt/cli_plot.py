@@ -2,7 +2,6 @@
 
 Thin: parse, call :mod:`railopt.plots`, print the files written.
 """
-from __future__ import annotations
 
 from enum import Enum
 from pathlib import Path

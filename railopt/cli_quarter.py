@@ -11,7 +11,6 @@ its vehicle, airspring, layout and track are used.  ``--set name=value`` sets a
 quarter-vehicle parameter (``b, m_qv, beta_m, k_s, c_r, k_a, ...``); a dotted
 ``--set path=value`` overrides the study file as in ``railopt eval``.
 """
-from __future__ import annotations
 
 import json
 import math

@@ -3,7 +3,6 @@
 Thin: parse, call :func:`railopt.search.run.run_search`, print.  A study
 problem is one line ``error: file: key: message`` on stderr, exit code 2.
 """
-from __future__ import annotations
 
 from pathlib import Path
 from typing import Annotated, Optional

@@ -7,11 +7,14 @@ an unmet criterion leaves empty cells and says why in its ``note`` column.
 """
 from __future__ import annotations
 
+import functools
 import hashlib
+import itertools
 import json
 import math
 import os
-import tempfile
+import struct
+import zlib
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -21,7 +24,7 @@ import yaml
 
 __all__ = ["atomic_write", "write_text", "write_csv", "write_json", "write_yaml", "save_checkpoint", "checkpoint_bytes",
            "load_checkpoint", "json_safe", "CHECKPOINT", "CheckpointError", "csv_bytes", "checkpoint_digest", "yaml_bytes",
-           "MAX_CHECKPOINT_BYTES"]
+           "MAX_CHECKPOINT_BYTES", "npz_bytes", "npy_bytes", "stage_write", "StagedWrite"]
 
 CHECKPOINT = "checkpoint.npz"
 #: a checkpoint larger than this is not read (it holds a population, a few MB at most)
@@ -32,39 +35,71 @@ class CheckpointError(Exception):
     """A checkpoint that cannot be used: one line saying why (the file is left as it is)."""
 
 
-def _umask() -> int:
-    """The process umask (read without changing it where /proc allows)."""
-    try:
-        with open("/proc/self/status") as fh:
-            for line in fh:
-                if line.startswith("Umask:"):
-                    return int(line.split()[1], 8)
-    except (OSError, ValueError, IndexError):
-        pass
-    old = os.umask(0o022)
-    os.umask(old)
-    return old
+_TMP_NAMES = itertools.count()
 
 
 def atomic_write(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary file and ``os.replace``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        os.fchmod(fd, 0o666 & ~_umask())       # mkstemp makes 0600; a result file follows the umask
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
+    """Write ``data`` to ``path`` through a temporary file of the same folder (created exclusively,
+    with the mode the umask gives a new file), ``fsync`` and ``os.replace``."""
+    return stage_write(path, data).commit()
+
+
+class StagedWrite:
+    """``data`` written to a temporary file beside ``path`` (:func:`stage_write`), not yet synced or
+    renamed: :meth:`commit` does both (it may run on another thread: only system calls, which release
+    the GIL), :meth:`discard` removes the temporary file."""
+
+    __slots__ = ("path", "tmp", "fd")
+
+    def __init__(self, path: Path, tmp: Path, fd: int):
+        self.path, self.tmp, self.fd = path, tmp, fd
+
+    def commit(self) -> Path:
         try:
-            os.unlink(tmp)
+            try:
+                os.fsync(self.fd)
+            finally:
+                os.close(self.fd)
+            os.replace(self.tmp, self.path)
+        except BaseException:
+            self._unlink()
+            raise
+        return self.path
+
+    def discard(self) -> None:
+        try:
+            os.close(self.fd)
+        except OSError:
+            pass
+        self._unlink()
+
+    def _unlink(self) -> None:
+        try:
+            os.unlink(self.tmp)
         except FileNotFoundError:
             pass
+
+
+def stage_write(path: str | Path, data: bytes) -> StagedWrite:
+    """The first half of :func:`atomic_write`: ``data`` in a new temporary file of ``path``'s folder."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    while True:
+        tmp = path.parent / f".{path.name}.{os.getpid()}.{next(_TMP_NAMES)}.{os.urandom(4).hex()}.tmp"
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0), 0o666)
+            break
+        except FileExistsError:
+            continue
+    staged = StagedWrite(path, tmp, fd)
+    try:
+        view = memoryview(data)
+        while view:
+            view = view[os.write(fd, view):]
+    except BaseException:
+        staged.discard()
         raise
-    return path
+    return staged
 
 
 def write_text(path: str | Path, text: str) -> Path:
@@ -125,12 +160,56 @@ def checkpoint_digest(arrays: Mapping[str, np.ndarray], meta_json: str) -> str:
 def checkpoint_bytes(arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> bytes:
     """The bytes :func:`save_checkpoint` writes: named numeric arrays, a JSON ``meta`` record and their
     SHA-256, in one ``.npz``."""
-    import io
     arrays = {k: np.asarray(v) for k, v in arrays.items()}
     meta_json = json.dumps(json_safe(meta), sort_keys=True)
-    buf = io.BytesIO()
-    np.savez(buf, __meta__=np.array(meta_json), __sha256__=np.array(checkpoint_digest(arrays, meta_json)), **arrays)
-    return buf.getvalue()
+    return npz_bytes({"__meta__": np.array(meta_json), "__sha256__": np.array(checkpoint_digest(arrays, meta_json)),
+                      **arrays})
+
+
+def npy_bytes(a: np.ndarray) -> bytes:
+    """One array in the NPY format, version 1.0 (NumPy's ``numpy.lib.format``, NEP 1): the magic
+    string, the header dict padded with spaces to a multiple of 64 bytes and ending in a newline, then
+    the C-order data.  Numeric and fixed-width string dtypes only (no pickled objects)."""
+    if a.dtype.hasobject:
+        raise TypeError(f"an array of dtype {a.dtype} cannot be written without pickling")
+    if not a.flags.c_contiguous:
+        a = a.copy(order="C")
+    return _npy_header(a.dtype, a.shape) + a.tobytes()
+
+
+@functools.lru_cache(maxsize=256)
+def _npy_header(dtype: np.dtype, shape: tuple[int, ...]) -> bytes:
+    head = "{'descr': %r, 'fortran_order': False, 'shape': %r, }" % (np.lib.format.dtype_to_descr(dtype), shape)
+    pad = -(10 + len(head) + 1) % 64
+    head = (head + " " * pad + "\n").encode("latin1")
+    if len(head) > 0xFFFF:
+        raise ValueError("an NPY 1.0 header holds at most 65535 bytes")
+    return b"\x93NUMPY\x01\x00" + struct.pack("<H", len(head)) + head
+
+
+#: ZIP records (PKWARE APPNOTE 6.3, sections 4.3.7, 4.3.12, 4.3.16): stored members, version 2.0,
+#: a fixed date (1980-01-01 00:00, DOS date 33) so that the same content gives the same bytes
+_LOCAL, _CENTRAL, _END = struct.Struct("<4s5H3I2H"), struct.Struct("<4s6H3I5H2I"), struct.Struct("<4s4H2IH")
+_DOS_DATE = (1 << 5) | 1
+
+
+def npz_bytes(members: Mapping[str, np.ndarray]) -> bytes:
+    """An ``.npz`` archive, as ``np.load`` reads it: a ZIP of stored (uncompressed) ``name.npy``
+    members (:func:`npy_bytes`), in the order given.  What ``np.savez`` writes, without its per-member
+    cost of ``zipfile`` (a checkpoint is written every generation)."""
+    parts, central, offset = [], [], 0
+    for name, a in members.items():
+        fname, data = f"{name}.npy".encode("utf-8"), npy_bytes(np.asarray(a))
+        crc, size = zlib.crc32(data), len(data)
+        flags = 0x800 if not fname.isascii() else 0     # bit 11: the name is UTF-8
+        parts += [_LOCAL.pack(b"PK\x03\x04", 20, flags, 0, 0, _DOS_DATE, crc, size, size, len(fname), 0), fname, data]
+        central += [_CENTRAL.pack(b"PK\x01\x02", 20, 20, flags, 0, 0, _DOS_DATE, crc, size, size, len(fname), 0, 0, 0,
+                                  0, 0o644 << 16, offset), fname]
+        offset += _LOCAL.size + len(fname) + size
+    cd = b"".join(central)
+    if offset + len(cd) >= 0xFFFFFFFF or len(members) > 0xFFFF:
+        raise ValueError("an archive this large needs ZIP64 (np.savez)")
+    return b"".join(parts) + cd + _END.pack(b"PK\x05\x06", 0, 0, len(members), len(members), len(cd), offset, 0)
 
 
 def save_checkpoint(path: str | Path, arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> Path:

@@ -10,6 +10,8 @@ key is ``docs/STUDY.md``.
 """
 from __future__ import annotations
 
+import copy
+import functools
 import math
 import os
 import re
@@ -344,11 +346,18 @@ class _Loader(yaml.SafeLoader):
         return super().construct_mapping(node, deep)
 
 
+@functools.lru_cache(maxsize=16)
+def _parse_yaml(text: str):
+    """The YAML document ``text`` (:class:`_Loader`), parsed once per text in a process: a run reads its
+    vehicle file once for each study it loads (the study, its references); callers get a deep copy."""
+    return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+
+
 def read_yaml(path: Path, what: str = "study file") -> dict:
     """The mapping of a YAML study or vehicle file (a regular UTF-8 file, no aliases); one-line errors."""
     text = _read_text(path, what)
     try:
-        data = yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+        data = copy.deepcopy(_parse_yaml(text))
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""

@@ -163,6 +163,30 @@ def _parents(problem, rng, n):
     return X
 
 
+def test_compiled_crowding_equals_pymoo_bit_for_bit():
+    """The survival's crowding distance against pymoo's ``"cd"`` function on fronts with tied values,
+    copies, an objective of zero range, one to three points and large values; a NaN falls back to pymoo."""
+    from pymoo.operators.survival.rank_and_crowding.metrics import get_crowding_function
+    func = get_crowding_function("cd")
+    rng = np.random.default_rng(11)
+    for t in range(600):
+        n, m = int(rng.integers(1, 30)), int(rng.integers(1, 5))
+        F = rng.random((n, m)) * 10.0 ** rng.integers(-3, 6)
+        if t % 3 == 0:
+            F = np.round(F * 4) / 4
+        if t % 5 == 0:
+            F[:, 0] = 0.5
+        if t % 7 == 0 and n > 3:
+            F[2] = F[0]
+        with np.errstate(all="ignore"):
+            ours, theirs = col.crowding_of(func, F, 0), func.do(F, n_remove=0)
+        assert ours.tobytes() == theirs.tobytes(), (t, F)
+    F = rng.random((6, 2))
+    F[1, 1] = np.nan
+    with np.errstate(all="ignore"):
+        assert np.array_equal(col.crowding_of(func, F, 0), func.do(F, n_remove=0), equal_nan=True)
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
 def test_compiled_sbx_and_pm_equal_pymoo_bit_for_bit(seed):
     """The compiled SBX and PM against pymoo's own operators from one seed: the same children and the same

@@ -304,6 +304,55 @@ def test_result_files_follow_the_umask(tmp_path, umask, mode):
     assert p.stat().st_mode & 0o777 == mode
 
 
+def _members():
+    rng = np.random.default_rng(3)
+    return {"__meta__": np.array('{"rng": "pcg64", "name": "S4 \u00e9"}'), "X": rng.random((7, 3)),
+            "n": np.arange(5), "feasible": rng.random(4) > 0.5, "empty": np.empty((0, 5)),
+            "strided": rng.random((2, 3, 4)).transpose(2, 0, 1), "scalar": np.float64(3.5),
+            "f32_\u00e9": np.ones(2, dtype=np.float32), "long": np.array(["x" * 70000]), "be": np.arange(3, dtype=">i4")}
+
+
+def test_npz_bytes_reads_back_as_np_savez_writes(tmp_path):
+    """The checkpoint's archive writer against NumPy's: every member, dtype, shape and value as np.load
+    reads np.savez's archive of the same arrays, a ZIP whose CRCs check, and the same bytes for the same
+    content."""
+    import io
+    import zipfile
+    members = _members()
+    data = rs.npz_bytes(members)
+    ref = io.BytesIO()
+    np.savez(ref, **members)
+    assert zipfile.ZipFile(io.BytesIO(data)).testzip() is None
+    with np.load(io.BytesIO(data), allow_pickle=False) as ours, np.load(io.BytesIO(ref.getvalue())) as theirs:
+        assert ours.files == theirs.files == list(members)
+        for k in members:
+            assert ours[k].dtype == theirs[k].dtype and ours[k].shape == theirs[k].shape, k
+            assert np.array_equal(ours[k], theirs[k]) and ours[k].tobytes() == theirs[k].tobytes(), k
+    assert rs.npz_bytes(_members()) == data
+    with pytest.raises(TypeError, match="pickling"):
+        rs.npz_bytes({"o": np.array([None, 1], dtype=object)})
+    damaged = bytearray(data)
+    damaged[len(data) // 2] ^= 0xFF
+    assert zipfile.ZipFile(io.BytesIO(bytes(damaged))).testzip() == "long.npy"      # its CRC catches the flip
+
+
+def test_a_checkpoint_round_trips_and_a_failed_write_leaves_the_old_one(tmp_path, monkeypatch):
+    arrays = {k: v for k, v in _members().items() if k != "__meta__"}
+    meta = {"n_gen": 3, "rng": {"state": 2 ** 100}}
+    p = rs.save_checkpoint(tmp_path / "checkpoint.npz", arrays, meta)
+    back, meta_back = rs.load_checkpoint(p)
+    assert meta_back == meta and list(back) == list(arrays)
+    assert all(np.array_equal(back[k], arrays[k]) for k in arrays)
+    before = p.read_bytes()
+
+    def full(fd):
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(os, "fsync", full)
+    with pytest.raises(OSError):
+        rs.save_checkpoint(p, {**arrays, "X": arrays["X"] + 1}, meta)
+    assert p.read_bytes() == before and [q.name for q in tmp_path.iterdir()] == ["checkpoint.npz"]
+
+
 def test_study_name_cannot_leave_the_results_folder(tmp_path):
     from railopt.study import StudyError
     for bad in ("../../x", "a/b", "..", "/etc/x"):

@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 
 __all__ = ["cross_sbx", "mut_pm", "sbx_pairs", "sbx_alpha", "sbx_children", "pm_select", "pm_val", "pm_base",
-           "pm_apply", "tournament", "near_rows"]
+           "pm_apply", "tournament", "near_rows", "crowding_distance"]
 
 
 def _vector(v) -> np.ndarray:
@@ -301,3 +301,43 @@ def near_rows(X, Y, lower, eps):
             doubt[nd, 0], doubt[nd, 1] = i, j
             nd += 1
     return near, doubt[:nd], True
+
+
+@njit(cache=True, nogil=True)
+def crowding_distance(F):
+    """pymoo's ``calc_crowding_distance`` (Deb et al. 2002) behind ``FunctionalDiversity`` without the
+    duplicate filter (its ``"cd"``): infinite for two points or fewer; else, per objective, the stable
+    (mergesort) order, the gaps to the previous and the next point over the objective's range (the end
+    points' gaps infinite; a zero range makes every gap NaN, and NaN gaps count 0), and the mean over the
+    objectives of the two gaps summed in objective order, as pymoo's ``np.sum(..., axis=1) / n_obj``
+    sums fewer than 8 terms.  ``F`` finite (NaN is sorted differently); fewer than 8 objectives."""
+    n, m = F.shape
+    cd = np.empty(n)
+    if n <= 2:
+        cd[:] = np.inf
+        return cd
+    gaps = np.empty((n, m))
+    for j in range(m):
+        order = np.argsort(F[:, j], kind="mergesort")
+        lo, hi = F[order[0], j], F[order[0], j]
+        for i in range(1, n):
+            v = F[order[i], j]
+            lo, hi = min(lo, v), max(hi, v)
+        norm = hi - lo
+        if norm == 0.0:
+            norm = np.nan
+        for i in range(n):
+            v = F[order[i], j]
+            last = (v - F[order[i - 1], j] if i > 0 else v - (-np.inf)) / norm
+            nxt = (F[order[i + 1], j] - v if i < n - 1 else np.inf - v) / norm
+            if last != last:
+                last = 0.0
+            if nxt != nxt:
+                nxt = 0.0
+            gaps[order[i], j] = last + nxt
+    for k in range(n):
+        s = gaps[k, 0]
+        for j in range(1, m):
+            s += gaps[k, j]
+        cd[k] = s / m
+    return cd

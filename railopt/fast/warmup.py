@@ -52,6 +52,7 @@ def _genetic_kernels() -> None:
     g.tournament(rng.integers(0, len(Y), (6, 2)), rng.random((len(Y), 2)), np.zeros((len(Y), 1)), rng.random(len(Y)))
     for lower in (True, False):
         g.near_rows(Y, Y[:3], lower, 1e-16)
+    g.crowding_distance(rng.random((len(Y), 2)))
 
 
 def main() -> int:

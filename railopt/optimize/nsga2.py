@@ -50,6 +50,7 @@ from pymoo.operators.crossover.sbx import SBX
 from pymoo.operators.mutation.pm import PM
 from pymoo.operators.selection.tournament import TournamentSelection
 from pymoo.operators.survival.rank_and_crowding import RankAndCrowding
+from pymoo.operators.survival.rank_and_crowding.metrics import FunctionalDiversity, calc_crowding_distance
 from pymoo.util.misc import cdist, random_permutations
 from pymoo.util.randomized_argsort import randomized_argsort
 
@@ -161,6 +162,16 @@ def tournament_winners(P: np.ndarray, F: np.ndarray, CV: np.ndarray, crowding: n
     for i in np.flatnonzero(S < 0):
         S[i] = P[i, random_state.integers(0, 2)]   # Generator.choice([a, b]): one integers(0, 2) draw
     return S[:, None]
+
+
+def crowding_of(func, F: np.ndarray, n_remove: int) -> np.ndarray:
+    """``func.do(F, n_remove=n_remove)``: compiled (:func:`railopt.fast.genetic.crowding_distance`) for
+    pymoo's ``"cd"`` crowding on finite values of fewer than 8 objectives, pymoo's own otherwise."""
+    F = np.asarray(F, dtype=float)
+    if (type(func) is FunctionalDiversity and func.function is calc_crowding_distance
+            and not func.filter_out_duplicates and F.ndim == 2 and F.shape[1] < 8 and np.isfinite(F).all()):
+        return genetic.crowding_distance(np.ascontiguousarray(F))
+    return func.do(F, n_remove=n_remove)
 
 
 def sbx(cx: SBX, problem, X: np.ndarray, random_state) -> np.ndarray:
@@ -359,11 +370,11 @@ class ColumnNSGA2(ColumnState, NSGA2):
             I = np.arange(len(front))  # noqa: E741
             if len(survivors) + len(I) > n_survive:
                 n_remove = len(survivors) + len(front) - n_survive
-                cd = surv.crowding_func.do(F[front, :], n_remove=n_remove)
+                cd = crowding_of(surv.crowding_func, F[front, :], n_remove)
                 I = randomized_argsort(cd, order="descending", method="numpy",  # noqa: E741
                                        random_state=self.random_state)[:-n_remove]
             else:
-                cd = surv.crowding_func.do(F[front, :], n_remove=0)
+                cd = crowding_of(surv.crowding_func, F[front, :], 0)
             rank[idx[front]] = k
             crowding[idx[front]] = cd
             ranked.extend(idx[front])

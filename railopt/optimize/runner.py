@@ -37,6 +37,7 @@ designs: free parameters with units, then every index), ``criteria.csv``,
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import json
 import math
@@ -286,8 +287,14 @@ class Recorder(Callback):
             hist = {f"hist_{k}": np.array([h[k] for h in self.history], dtype=float) for k in row}
             self.folder.mark_written()
             self.flush()
-            # serialised and written on the writer thread: arrays and meta are this generation's own copies
-            self._pending = _writer().submit(rs.save_checkpoint, self.folder.checkpoint, {**arrays, **hist}, meta)
+            # serialised and written here, synced and renamed on the writer thread (system calls only: a thread
+            # running Python would hold the GIL against the next generation's mating)
+            try:
+                staged = rs.stage_write(self.folder.checkpoint, rs.checkpoint_bytes({**arrays, **hist}, meta))
+            except OSError as exc:
+                raise StudyError(self.study.path, "--out", str(rundir_oserror(self.folder.out, exc,
+                                                                               "write the checkpoint"))) from None
+            self._pending = _writer().submit(staged.commit)
             if g >= self.study.optimizer.gens:      # the last one before the progress line and the results
                 self.flush()
         if self.progress:
@@ -300,7 +307,7 @@ class Recorder(Callback):
             raise Interrupted(g)
 
     def flush(self) -> None:
-        """Wait for the checkpoint being written (the write and its fsync run beside the next generation);
+        """Wait for the checkpoint being committed (its fsync and rename run beside the next generation);
         a failed write is a :class:`StudyError` on ``--out``."""
         pending, self._pending = self._pending, None
         if pending is None:
@@ -499,14 +506,24 @@ def hypervolume(F: np.ndarray, ref: dict[str, float] | None, columns) -> float:
 # ----------------------------------------------------------------------------- run
 
 def _versions() -> dict[str, str]:
-    from importlib.metadata import PackageNotFoundError, version
-    out = {"python": platform.python_version()}
-    for pkg in ("railopt", "pymoo", "numpy", "scipy", "pandas"):
-        try:
-            out[pkg] = version(pkg)
-        except PackageNotFoundError:
-            out[pkg] = "unknown"
+    """The versions a run records: railopt's installed distribution (``importlib.metadata``, read once per
+    process), the libraries' own ``__version__`` (what their builds write from the same metadata; the scan of
+    the installed distributions costs about 2 ms a package)."""
+    import importlib
+    out = {"python": platform.python_version(), "railopt": _installed("railopt")}
+    for pkg in ("pymoo", "numpy", "scipy", "pandas"):
+        v = getattr(importlib.import_module(pkg), "__version__", None)
+        out[pkg] = v if isinstance(v, str) else _installed(pkg)
     return out
+
+
+@functools.lru_cache(maxsize=None)
+def _installed(package: str) -> str:
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version(package)
+    except PackageNotFoundError:
+        return "unknown"
 
 
 def _client(study: Study, stack: contextlib.ExitStack):
