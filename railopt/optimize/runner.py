@@ -292,8 +292,7 @@ class Recorder(Callback):
             try:
                 staged = rs.stage_write(self.folder.checkpoint, rs.checkpoint_bytes({**arrays, **hist}, meta))
             except OSError as exc:
-                raise StudyError(self.study.path, "--out", str(rundir_oserror(self.folder.out, exc,
-                                                                               "write the checkpoint"))) from None
+                raise self._write_error(exc) from None
             self._pending = _writer().submit(staged.commit)
             if g >= self.study.optimizer.gens:      # the last one before the progress line and the results
                 self.flush()
@@ -315,8 +314,11 @@ class Recorder(Callback):
         try:
             pending.result()
         except OSError as exc:
-            raise StudyError(self.study.path, "--out", str(rundir_oserror(self.folder.out, exc,
-                                                                           "write the checkpoint"))) from None
+            raise self._write_error(exc) from None
+
+    def _write_error(self, exc: OSError) -> StudyError:
+        """A failed checkpoint write (staging here or committing on the writer thread) as one line on ``--out``."""
+        return StudyError(self.study.path, "--out", str(rundir_oserror(self.folder.out, exc, "write the checkpoint")))
 
 
 def _history_from_arrays(arrays: dict[str, np.ndarray]) -> list[dict]:
