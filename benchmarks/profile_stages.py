@@ -141,20 +141,24 @@ def profile_run(path: Path) -> None:
     from typer.testing import CliRunner
 
     from railopt.cli import app
-    from railopt.optimize import runner
+    from railopt.optimize import nsga2, runner
     from pymoo.core.algorithm import Algorithm
     spent = collections.Counter()
+    depth = collections.Counter()
 
     def timed(owner, name, key):
-        f = getattr(owner, name)
+        f = owner.__dict__[name]
 
-        def run(*a, **k):
+        def run(*a, **k):               # the outermost call only (ColumnNSGA2.next may call Algorithm.next)
+            depth[key] += 1
             t0, e0 = time.perf_counter(), evaluator.EVAL_STATS["seconds"]
             try:
                 return f(*a, **k)
             finally:
-                spent[key] += time.perf_counter() - t0
-                spent[key + " evaluator"] += evaluator.EVAL_STATS["seconds"] - e0
+                depth[key] -= 1
+                if not depth[key]:
+                    spent[key] += time.perf_counter() - t0
+                    spent[key + " evaluator"] += evaluator.EVAL_STATS["seconds"] - e0
         setattr(owner, name, run)
         return owner, name, f
     with tempfile.TemporaryDirectory(prefix="railopt-profile-") as tmp:
@@ -165,8 +169,8 @@ def profile_run(path: Path) -> None:
         if go("warm").exit_code != 0:
             print(f"\nrailopt run {path.name}: failed")
             return
-        saved = [timed(Algorithm, "next", "loop"), timed(runner.Recorder, "notify", "callback"),
-]
+        saved = [timed(Algorithm, "next", "loop"), timed(nsga2.ColumnNSGA2, "next", "loop"),
+                 timed(runner.Recorder, "notify", "callback")]
         try:
             before = dict(evaluator.EVAL_STATS)
             t0 = time.perf_counter()

@@ -12,6 +12,7 @@ naming what feeds what, never by editing matrices by hand.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import accumulate
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -503,11 +504,10 @@ def _connect_sparse(blocks, connections, inputs, outputs) -> SSBatch | None:
     if any(b.size not in (1, P) for b in blocks):
         raise ValueError(f"cannot broadcast a batch of {[b.size for b in blocks]} systems to {P}")
     key, K, E, S, ext = _wiring(blocks, connections, inputs, outputs)
-    n = [b.nstates for b in blocks]
-    m = [len(b.inputs) for b in blocks]
-    p = [len(b.outputs) for b in blocks]
-    on, om, op = np.cumsum([0] + n), np.cumsum([0] + m), np.cumsum([0] + p)
-    N, NU, NY = int(on[-1]), int(om[-1]), int(op[-1])
+    on = tuple(accumulate((b.nstates for b in blocks), initial=0))      # block offsets (ints, not arrays)
+    om = tuple(accumulate((len(b.inputs) for b in blocks), initial=0))
+    op = tuple(accumulate((len(b.outputs) for b in blocks), initial=0))
+    N, NU, NY = on[-1], om[-1], op[-1]
     nb = len(blocks)
     shapes = (([(on[i], on[i]) for i in range(nb)], (N, N)), ([(on[i], om[i]) for i in range(nb)], (N, NU)),
               ([(op[i], on[i]) for i in range(nb)], (NY, N)), ([(op[i], om[i]) for i in range(nb)], (NY, NU)))
@@ -516,11 +516,12 @@ def _connect_sparse(blocks, connections, inputs, outputs) -> SSBatch | None:
     if tape is None:
         return None
     leaf_off, consts, t1, t2, seg, slots, outs = tape
-    many = [v.shape[0] == P and P > 1 for v, _ in leaves]
+    many = tuple(v.shape[0] == P and P > 1 for v, _ in leaves)
     vp = [v for (v, _), k in zip(leaves, many) if k]
     leaf_p = np.ascontiguousarray(np.concatenate(vp, axis=1) if vp else np.zeros((P, 0)))
-    pos_p = np.concatenate([leaf_off[i] + np.arange(v.shape[1]) for i, ((v, _), k) in enumerate(zip(leaves, many))
-                            if k] + [np.zeros(0, dtype=np.int64)])
+    pos_p = _plan(("pos", key, tuple(pt for _, pt in leaves), many), lambda: np.concatenate(
+        [leaf_off[i] + np.arange(v.shape[1]) for i, ((v, _), k) in enumerate(zip(leaves, many)) if k]
+        + [np.zeros(0, dtype=np.int64)]))
     consts = consts.copy()
     for i, ((v, _), k) in enumerate(zip(leaves, many)):
         if not k:

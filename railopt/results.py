@@ -24,7 +24,7 @@ import yaml
 
 __all__ = ["atomic_write", "write_text", "write_csv", "write_json", "write_yaml", "save_checkpoint", "checkpoint_bytes",
            "load_checkpoint", "json_safe", "CHECKPOINT", "CheckpointError", "csv_bytes", "checkpoint_digest", "yaml_bytes",
-           "MAX_CHECKPOINT_BYTES", "npz_bytes", "npy_bytes", "stage_write", "StagedWrite"]
+           "MAX_CHECKPOINT_BYTES", "npz_bytes", "npy_bytes", "stage_write", "StagedWrite", "merged_json"]
 
 CHECKPOINT = "checkpoint.npz"
 #: a checkpoint larger than this is not read (it holds a population, a few MB at most)
@@ -83,7 +83,7 @@ class StagedWrite:
 def stage_write(path: str | Path, data: bytes) -> StagedWrite:
     """The first half of :func:`atomic_write`: ``data`` in a new temporary file of ``path``'s folder."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    made = False
     while True:
         tmp = path.parent / f".{path.name}.{os.getpid()}.{next(_TMP_NAMES)}.{os.urandom(4).hex()}.tmp"
         try:
@@ -91,6 +91,11 @@ def stage_write(path: str | Path, data: bytes) -> StagedWrite:
             break
         except FileExistsError:
             continue
+        except FileNotFoundError:           # the folder first (tried only when missing: a checkpoint a generation)
+            if made:
+                raise
+            path.parent.mkdir(parents=True, exist_ok=True)
+            made = True
     staged = StagedWrite(path, tmp, fd)
     try:
         view = memoryview(data)
@@ -157,11 +162,21 @@ def checkpoint_digest(arrays: Mapping[str, np.ndarray], meta_json: str) -> str:
     return h.hexdigest()
 
 
-def checkpoint_bytes(arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> bytes:
+def merged_json(head: str, more: Mapping[str, Any]) -> str:
+    """The JSON object ``head`` (a ``json.dumps`` of a mapping) with the entries of ``more`` after its own
+    (sorted; read back, an entry of ``more`` wins over one of ``head`` with the same key, as in
+    ``{**head, **more}``), without encoding ``head`` again: a checkpoint's record each generation."""
+    tail = json.dumps(json_safe(more), sort_keys=True)
+    if tail == "{}":
+        return head
+    return "{" + tail[1:] if head == "{}" else head[:-1] + ", " + tail[1:]
+
+
+def checkpoint_bytes(arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any] | str) -> bytes:
     """The bytes :func:`save_checkpoint` writes: named numeric arrays, a JSON ``meta`` record and their
-    SHA-256, in one ``.npz``."""
+    SHA-256, in one ``.npz`` (``meta``: the record, or its JSON text)."""
     arrays = {k: np.asarray(v) for k, v in arrays.items()}
-    meta_json = json.dumps(json_safe(meta), sort_keys=True)
+    meta_json = meta if isinstance(meta, str) else json.dumps(json_safe(meta), sort_keys=True)
     return npz_bytes({"__meta__": np.array(meta_json), "__sha256__": np.array(checkpoint_digest(arrays, meta_json)),
                       **arrays})
 

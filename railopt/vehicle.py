@@ -30,7 +30,7 @@ import numpy as np
 from .linear import SSBatch
 from .vocabulary import key_table
 
-__all__ = ["VEHICLE_KEYS", "AIRSPRINGS", "side_view", "MECH_STATES", "COORDS", "delays"]
+__all__ = ["VEHICLE_KEYS", "AIRSPRINGS", "side_view", "MECH_STATES", "SIDE_VIEW_OUTPUTS", "COORDS", "delays"]
 
 #: vehicle parameters, unit and meaning (values: configs/vehicle/reference.yaml)
 VEHICLE_KEYS: dict[str, tuple[str, str]] = key_table("""
@@ -61,6 +61,10 @@ AIRSPRINGS: dict[str, str] = {
 
 COORDS = ("z_v", "beta_v", "z_b1", "beta_b1", "z_b2", "beta_b2")
 MECH_STATES = ("ep1", "ep2", "ep3", "ep4", "zD1", "zD2") + tuple(f"{c}_dot" for c in COORDS)
+#: outputs of :func:`side_view`, in row order
+SIDE_VIEW_OUTPUTS = (("acc_L", "acc_M", "acc_T", "zD1", "zD2", "zDdot1", "zDdot2", "zDddot1", "zDddot2")
+                     + tuple(f"ep{j}" for j in range(1, 5)) + tuple(f"epdot{j}" for j in range(1, 5))
+                     + ("vel_L", "vel_T") + tuple(f"{c}_dot" for c in COORDS) + ("Fk1", "Fk2"))
 
 
 def delays(l_v, l_b, V):
@@ -125,38 +129,27 @@ def side_view(p: dict, k0, c0, b0) -> SSBatch:
     B[:, 0:4, 0:4] = -np.eye(4)
     B[:, 6:12, 0:4] = Minv @ TpT * cp
     B[:, 6:12, 4:6] = -Minv @ TsT
-    # outputs
+    # outputs (rows of SIDE_VIEW_OUTPUTS, written in place)
     qdd_A, qdd_B = A[:, 6:12, :], B[:, 6:12, :]
-    rows_C, rows_D, names = [], [], []
-
-    def add(name, c, d):
-        names.append(name)
-        rows_C.append(c)
-        rows_D.append(d)
-
-    zeroD = np.zeros((P, 6))
-    for name, s in (("acc_L", 1.0), ("acc_M", 0.0), ("acc_T", -1.0)):
-        add(name, qdd_A[:, 0] + s * l_v[:, None] * qdd_A[:, 1], qdd_B[:, 0] + s * l_v[:, None] * qdd_B[:, 1])
+    C = np.zeros((P, len(SIDE_VIEW_OUTPUTS), n))
+    D = np.zeros((P, len(SIDE_VIEW_OUTPUTS), 6))
+    for r, s in ((0, 1.0), (1, 0.0), (2, -1.0)):                  # acc_L, acc_M, acc_T
+        C[:, r] = qdd_A[:, 0] + s * l_v[:, None] * qdd_A[:, 1]
+        D[:, r] = qdd_B[:, 0] + s * l_v[:, None] * qdd_B[:, 1]
     for i in range(2):
-        e = np.zeros((P, n)); e[:, 4 + i] = 1.0
-        add(f"zD{i + 1}", e, zeroD)
-    for i in range(2):
-        add(f"zDdot{i + 1}", A[:, 4 + i], zeroD)
-    for i in range(2):
-        add(f"zDddot{i + 1}", np.einsum("pk,pkn->pn", Ts[:, i], qdd_A), np.einsum("pk,pkm->pm", Ts[:, i], qdd_B))
+        C[:, 3 + i, 4 + i] = 1.0                                   # zD
+        C[:, 5 + i] = A[:, 4 + i]                                  # zDdot
+        C[:, 7 + i] = np.einsum("pk,pkn->pn", Ts[:, i], qdd_A)     # zDddot
+        D[:, 7 + i] = np.einsum("pk,pkm->pm", Ts[:, i], qdd_B)
     for j in range(4):
-        e = np.zeros((P, n)); e[:, j] = 1.0
-        add(f"ep{j + 1}", e, zeroD)
-    for j in range(4):
-        add(f"epdot{j + 1}", A[:, j], B[:, j])
-    for name, s in (("vel_L", 1.0), ("vel_T", -1.0)):
-        c = np.zeros((P, n)); c[:, 6] = 1.0; c[:, 7] = s * l_v
-        add(name, c, zeroD)
-    for k, coord in enumerate(COORDS):
-        e = np.zeros((P, n)); e[:, 6 + k] = 1.0
-        add(f"{coord}_dot", e, zeroD)
-    for i in range(2):
-        add(f"Fk{i + 1}", k0[:, None] * (np.arange(n) == 4 + i) + c0[:, None] * A[:, 4 + i], zeroD)
-    C = np.stack(rows_C, axis=1)
-    D = np.stack(rows_D, axis=1)
-    return SSBatch(A, B, C, D, MECH_STATES, ("vw1", "vw2", "vw3", "vw4", "F1", "F2"), tuple(names))
+        C[:, 9 + j, j] = 1.0                                       # ep
+    C[:, 13:17] = A[:, 0:4]                                        # epdot
+    D[:, 13:17] = B[:, 0:4]
+    for r, s in ((17, 1.0), (18, -1.0)):                           # vel_L, vel_T
+        C[:, r, 6] = 1.0
+        C[:, r, 7] = s * l_v
+    for k in range(len(COORDS)):
+        C[:, 19 + k, 6 + k] = 1.0                                  # coordinate rates
+    for i in range(2):                                             # Fk = k0 z_D + c0 z_D'
+        C[:, 25 + i] = k0[:, None] * (np.arange(n) == 4 + i) + c0[:, None] * A[:, 4 + i]
+    return SSBatch(A, B, C, D, MECH_STATES, ("vw1", "vw2", "vw3", "vw4", "F1", "F2"), SIDE_VIEW_OUTPUTS)

@@ -79,6 +79,26 @@ def test_unstable_rows_are_constraint_violations_never_nan():
     assert np.all(G[:, 1:] < 1)                                  # bounded violations
 
 
+def test_columns_read_at_once_give_the_same_matrices_as_the_table():
+    table = pd.DataFrame({"J1sup_pct_g": [2.0, np.nan, 3.2, 1.5], "J3_kN": [5.0, np.nan, 1.0, np.inf],
+                          "J2_cm": [3.0, np.nan, 2.0, 1.0], "stable": [True, False, True, True]})
+    bounds = [pb.Bound("J2_cm", "max", 2.5), pb.Bound("J1sup_pct_g", "max", 3.0)]
+    cols = ["J1sup_pct_g", "J3_kN", "J2_cm"]
+    with_text = table.assign(note=["a", "b", "c", "d"])            # a text column: read column by column
+    for t in (table, with_text):
+        c = pb.table_columns(t, ["stable"] + cols)
+        assert list(c) == ["stable"] + cols and all(v.dtype == float for v in c.values())
+        for way in (t, c):
+            ok = pb.feasible_rows(way, cols)
+            assert ok.tolist() == [True, False, True, False]        # unstable and infinite rows are out
+            F = pb.objective_matrix(way, cols, ok)
+            G = pb.constraint_matrix(way, bounds, ok, penalty_last=True)
+            assert np.array_equal(F, pb.objective_matrix(table, cols, ok))
+            assert np.array_equal(G, pb.constraint_matrix(table, bounds, ok, penalty_last=True))
+    with pytest.raises(KeyError):
+        pb.table_columns(table, ["J4_W"])
+
+
 def test_penalty_excludes_designs_worse_than_the_passive_optimum(tmp_path):
     # threshold below most of the space: every design on the front must respect it
     st = with_overrides(load_study(DATA / "active_small.yaml", ["reference.passive_J1sup=2.6"]), output=str(tmp_path),

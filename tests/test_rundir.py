@@ -353,6 +353,25 @@ def test_a_checkpoint_round_trips_and_a_failed_write_leaves_the_old_one(tmp_path
     assert p.read_bytes() == before and [q.name for q in tmp_path.iterdir()] == ["checkpoint.npz"]
 
 
+def test_merged_json_reads_back_as_the_merged_record():
+    head = {"fingerprint": "ab", "hv_ref": {"J2_cm": 10.0}, "penalty_J1sup": float("nan"), "seed": 1}
+    more = {"n_gen": 3, "rng": {"state": {"state": 2 ** 100, "inc": 7}}, "elapsed_s": 1.5, "seed": 2}
+    for a, b in ((head, more), ({}, more), (head, {}), ({}, {})):
+        text = rs.merged_json(json.dumps(rs.json_safe(a), sort_keys=True), b)
+        assert json.loads(text) == rs.json_safe({**a, **b})        # a repeated key: the later value, as {**a, **b}
+
+
+def test_atomic_write_makes_a_missing_folder_and_refuses_a_file_as_folder(tmp_path):
+    p = rs.atomic_write(tmp_path / "a" / "b" / "front.csv", b"x\n")       # folders made on the first write only
+    assert p.read_bytes() == b"x\n"
+    rs.atomic_write(p, b"y\n")
+    assert p.read_bytes() == b"y\n" and [q.name for q in p.parent.iterdir()] == ["front.csv"]
+    (tmp_path / "plain").write_text("not a folder")
+    with pytest.raises(OSError):
+        rs.atomic_write(tmp_path / "plain" / "front.csv", b"x\n")
+    assert (tmp_path / "plain").read_text() == "not a folder"
+
+
 def test_study_name_cannot_leave_the_results_folder(tmp_path):
     from railopt.study import StudyError
     for bad in ("../../x", "a/b", "..", "/etc/x"):

@@ -68,12 +68,13 @@ def indices_from_stats(Y: np.ndarray, peak: np.ndarray, c_p: np.ndarray, ok: np.
     ----------
     Matamoros-Sanchez (2013), Sections 3.7.3-3.7.4; ``docs/INDICES.md``.
     """
-    ix = {name: i for i, name in enumerate(STOCHASTIC_OUTPUTS)}
-    gx = {name: i for i, name in enumerate(GRADIENT_OUTPUTS)}
-    var = lambda a: np.diagonal(Y, axis1=1, axis2=2)[:, ix[a]]
+    ix, gx = _IX, _GX
+    diag = np.diagonal(Y, axis1=1, axis2=2)
+    var = lambda a: diag[:, ix[a]]
     cov = lambda a, b: Y[:, ix[a], ix[b]]
     with np.errstate(invalid="ignore"):
-        sig = {a: np.sqrt(np.maximum(var(a), 0.0)) for a in STOCHASTIC_OUTPUTS}
+        sd = np.sqrt(np.maximum(diag, 0.0))         # every output's sigma in one call
+    sig = {a: sd[:, ix[a]] for a in STOCHASTIC_OUTPUTS}
     out = {}
     for pos in "LMT":
         out[f"J1{pos}_pct_g"] = 100 * sig[f"acc_{pos}"] / G
@@ -96,13 +97,17 @@ def indices_from_stats(Y: np.ndarray, peak: np.ndarray, c_p: np.ndarray, ok: np.
         out[f"sigmaD{i}_mm"] = 1e3 * sig[f"zD{i}"]
         out[f"peakD{i}_mm"] = 1e3 * peak[:, gx[f"zD{i}"]]
     ok = np.asarray(ok, bool)
-    M = np.column_stack([np.broadcast_to(np.asarray(out[c], float), ok.shape) for c in INDEX_COLUMNS[:-1]])
+    M = np.empty((ok.shape[0], len(_FLOAT_COLUMNS)))
+    for j, c in enumerate(INDEX_COLUMNS[:-1]):    # column by column (np.column_stack: 10 times slower here)
+        M[:, j] = out[c]
     M[~ok] = np.nan
     df = pd.DataFrame(M, columns=_FLOAT_COLUMNS)
     df.insert(len(_FLOAT_COLUMNS), "stable", ok.copy())
     return df
 
 
+_IX = {name: i for i, name in enumerate(STOCHASTIC_OUTPUTS)}
+_GX = {name: i for i, name in enumerate(GRADIENT_OUTPUTS)}
 #: the float columns as one prebuilt Index (pandas 3 takes 90 us to turn the list into one, every call)
 _FLOAT_COLUMNS = pd.Index(INDEX_COLUMNS[:-1])
 

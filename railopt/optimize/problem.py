@@ -85,17 +85,31 @@ def bounds_of(study: Study, penalty_J1sup: float | None = None) -> list[Bound]:
     return out
 
 
-def feasible_rows(table: pd.DataFrame, columns: Sequence[str]) -> np.ndarray:
-    """Stable rows whose ``columns`` are all finite."""
-    ok = table["stable"].to_numpy(dtype=bool).copy()
+def table_columns(table: pd.DataFrame, columns: Sequence[str]) -> dict[str, np.ndarray]:
+    """The named columns of an index table as float arrays (``stable`` as 1.0 / 0.0), read in one
+    conversion of the table (pandas takes about 30 us per column read)."""
+    where = [table.columns.get_loc(c) for c in columns]
+    try:
+        values = table.to_numpy(dtype=float)
+    except (TypeError, ValueError):             # a non-numeric column: one column at a time
+        return {c: table[c].to_numpy(dtype=float) for c in columns}
+    return {c: values[:, j] for c, j in zip(columns, where)}
+
+
+def feasible_rows(table: pd.DataFrame | Mapping[str, np.ndarray], columns: Sequence[str]) -> np.ndarray:
+    """Stable rows whose ``columns`` are all finite (``table``: an index table or its columns by name)."""
+    ok = np.asarray(table["stable"], dtype=bool).copy()
     for c in columns:
-        ok &= np.isfinite(table[c].to_numpy(dtype=float))
+        ok &= np.isfinite(np.asarray(table[c], dtype=float))
     return ok
 
 
-def objective_matrix(table: pd.DataFrame, columns: Sequence[str], ok: np.ndarray) -> np.ndarray:
+def objective_matrix(table: pd.DataFrame | Mapping[str, np.ndarray], columns: Sequence[str],
+                     ok: np.ndarray) -> np.ndarray:
     """``F`` (P x n_obj); infeasible rows get :data:`INFEASIBLE_F`."""
-    F = np.column_stack([table[c].to_numpy(dtype=float) for c in columns])
+    F = np.empty((len(ok), len(columns)))
+    for j, c in enumerate(columns):
+        F[:, j] = np.asarray(table[c], dtype=float)
     F[~ok] = INFEASIBLE_F
     return F
 
@@ -110,15 +124,15 @@ def bound_violation(values: np.ndarray, bound: Bound, penalty: bool = False) -> 
     return np.where(g > 0, g / (1.0 + np.abs(g)), g)
 
 
-def constraint_matrix(table: pd.DataFrame, bounds: Sequence[Bound], ok: np.ndarray,
+def constraint_matrix(table: pd.DataFrame | Mapping[str, np.ndarray], bounds: Sequence[Bound], ok: np.ndarray,
                       penalty_last: bool = False) -> np.ndarray:
     """``G`` (P x (1 + len(bounds))): stability first, then each bound (see the module docstring)."""
-    P = len(table)
+    P = len(ok)
     G = np.zeros((P, 1 + len(bounds)))
     G[~ok, 0] = float(len(bounds) + 1)
     for j, b in enumerate(bounds):
         is_pen = penalty_last and j == len(bounds) - 1
-        v = table[b.column].to_numpy(dtype=float)
+        v = np.asarray(table[b.column], dtype=float)
         with np.errstate(invalid="ignore"):
             G[:, 1 + j] = np.where(ok, bound_violation(v, b, is_pen), 0.0)
     return G
@@ -211,6 +225,7 @@ class StudyProblem(Problem):
 
     def outputs(self, table: pd.DataFrame) -> Mapping[str, np.ndarray]:
         """``{"F": ..., "G": ...}`` of an index table."""
+        table = table_columns(table, ["stable"] + self.needed_columns)
         ok = feasible_rows(table, self.needed_columns)
         return {"F": objective_matrix(table, self.columns, ok),
                 "G": constraint_matrix(table, self.limits, ok, penalty_last=self.penalty_J1sup is not None)}

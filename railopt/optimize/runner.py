@@ -263,6 +263,8 @@ class Recorder(Callback):
             self.progress = progress_for(study.optimizer.gens, len(history))
         self.t0 = time.perf_counter()
         self._pending = None
+        self._columns = {k: [h[k] for h in history] for k in (history[0] if history else ())}   # the history by column
+        self._meta_json = json.dumps(rs.json_safe(meta), sort_keys=True)     # the part that stays the same
         kill = os.environ.get(KILL_AFTER_ENV)
         self.kill_after = int(kill) if kill and kill.isdigit() else None
 
@@ -281,16 +283,19 @@ class Recorder(Callback):
             row[f"min_{col}"] = float(F[:, j].min()) if len(F) else float("nan")
         row["hypervolume"] = hypervolume(F, self.meta.get("hv_ref"), self.problem.columns)
         self.history.append(row)
+        for k, v in row.items():
+            self._columns.setdefault(k, []).append(v)
         if self.study.optimizer.checkpoint:
-            meta = {**self.meta, "n_gen": g, "n_eval": row["evaluations"], "elapsed_s": row["elapsed_s"],
+            meta = {"n_gen": g, "n_eval": row["evaluations"], "elapsed_s": row["elapsed_s"],
                     "rng": algorithm.random_state.bit_generator.state, "run_id": self.folder.run_id}
-            hist = {f"hist_{k}": np.array([h[k] for h in self.history], dtype=float) for k in row}
+            hist = {f"hist_{k}": np.array(self._columns[k], dtype=float) for k in row}
             self.folder.mark_written()
             self.flush()
             # serialised and written here, synced and renamed on the writer thread (system calls only: a thread
             # running Python would hold the GIL against the next generation's mating)
             try:
-                staged = rs.stage_write(self.folder.checkpoint, rs.checkpoint_bytes({**arrays, **hist}, meta))
+                meta_json = rs.merged_json(self._meta_json, meta)
+                staged = rs.stage_write(self.folder.checkpoint, rs.checkpoint_bytes({**arrays, **hist}, meta_json))
             except OSError as exc:
                 raise self._write_error(exc) from None
             self._pending = _writer().submit(staged.commit)
