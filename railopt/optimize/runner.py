@@ -284,7 +284,9 @@ class Recorder(Callback):
         row["hypervolume"] = hypervolume(F, self.meta.get("hv_ref"), self.problem.columns)
         self.history.append(row)
         for k, v in row.items():
-            self._columns.setdefault(k, []).append(v)
+            if k not in self._columns:  # a column the resumed history lacks: NaN for its earlier generations
+                self._columns[k] = [float("nan")] * (len(self.history) - 1)
+            self._columns[k].append(v)
         if self.study.optimizer.checkpoint:
             meta = {"n_gen": g, "n_eval": row["evaluations"], "elapsed_s": row["elapsed_s"],
                     "rng": algorithm.random_state.bit_generator.state, "run_id": self.folder.run_id}
