@@ -21,7 +21,8 @@ per Bartels–Stewart solve at the full state count n, at the dgemm rate this
 machine reaches in the same run), the wall time of a full ``railopt run
 configs/modal_s4.yaml`` at its shipped settings (references present), without and
 with the criterion refinement, with the share spent outside the evaluator, the evaluator's throughput at population 100 against
-population 1000, the first-run kernel compilation in a fresh numba cache
+population 1000 (the two timed in turns, four population-100 calls after each population-1000 one, so that a
+host whose speed drifts within minutes slows both alike), the first-run kernel compilation in a fresh numba cache
 (a subprocess with ``NUMBA_CACHE_DIR`` in a temporary folder) and the time to
 load the compiled cache, what to re-measure at quiet load, and last a
 machine-readable line for modal_s4.
@@ -150,14 +151,21 @@ def dgemm_rate(threads: int, size: int = 1200, reps: int = 3) -> float:
     return threads * 2 * size ** 3 / best
 
 
-def time_fast(study, X, reps: int):
-    values = study.design_values(X)
-    times = []
+def time_fast(study, X, reps: int, small: int, small_reps: int = 4):
+    """Best and median wall time of the whole population and best of its first ``small`` designs, taken in
+    turns (each round: the population once, then ``small_reps`` small calls), so that both see the same
+    machine on a host whose speed drifts within minutes."""
+    values, part = study.design_values(X), study.design_values(X[:small])
+    times, small_times = [], []
     for _ in range(reps):
         t0 = time.perf_counter()
         df = evaluator.evaluate(values, study.config)
         times.append(time.perf_counter() - t0)
-    return df, min(times), statistics.median(times)
+        for _ in range(small_reps):
+            t0 = time.perf_counter()
+            evaluator.evaluate(part, study.config)
+            small_times.append(time.perf_counter() - t0)
+    return df, min(times), statistics.median(times), min(small_times)
 
 
 def bench_study(name: str, fallback: str, designs: int, reps: int, seed: int, peak: float) -> dict:
@@ -174,9 +182,8 @@ def bench_study(name: str, fallback: str, designs: int, reps: int, seed: int, pe
     t0 = time.perf_counter()
     naive = naive_route(study, X)
     t_naive = time.perf_counter() - t0
-    fast, t_fast, t_fast_med = time_fast(study, X, reps)
-    small = min(100, designs)
-    _, t_small, _ = time_fast(study, X[:small], max(3 * reps, 10))     # population 100, as in railopt run
+    small = min(100, designs)                                           # population 100, as in railopt run
+    fast, t_fast, t_fast_med, t_small = time_fast(study, X, reps, small)
     diff = rel_diff(fast, naive)
     cl = build(study.design_values(X), study.config)
     n = cl.sys.nstates + 4                                                 # with the track low-pass
