@@ -71,7 +71,7 @@ import pandas as pd
 from pymoo.core.problem import Problem
 
 from .population import fast_population_access
-from .problem import Bound, constraint_matrix, feasible_rows, objective_matrix
+from .problem import Bound, constraint_matrix, feasible_rows, objective_matrix, table_columns
 
 __all__ = ["RefineBudget", "RefineResult", "refine", "refine_many", "side_by_side", "Batcher", "components",
            "LAND_RTOL", "near_bounds"]
@@ -155,10 +155,10 @@ class _DEProblem(Problem):
                          xu=np.asarray(xu, float))
 
     def _evaluate(self, Z, out, *args, **kwargs):
-        table = self.fn(np.asarray(Z, float)).reset_index(drop=True)
+        cols = list(dict.fromkeys([self.objective] + [b.column for b in self.limits]))
+        table = table_columns(self.fn(np.asarray(Z, float)), ["stable"] + cols)     # read in one conversion
         self.counter["evaluations"] += len(Z)
         self.counter["calls"] += 1
-        cols = list(dict.fromkeys([self.objective] + [b.column for b in self.limits]))
         ok = feasible_rows(table, cols)
         out["F"] = objective_matrix(table, [self.objective], ok)
         out["G"] = constraint_matrix(table, self.limits, ok, penalty_last=self.penalty_last)
