@@ -119,9 +119,6 @@ def fingerprint(study: Study, penalty: float | None) -> str:
 
 # ----------------------------------------------------------------------------- state
 
-_DATA_KEYS = SURVIVAL_DATA
-
-
 def population_arrays(pop: Population) -> dict[str, np.ndarray]:
     """Compact arrays of a population (what the checkpoint stores).
 
@@ -132,7 +129,7 @@ def population_arrays(pop: Population) -> dict[str, np.ndarray]:
     X, F, G, CV = pop.get("X", "F", "G", "CV")
     out = {"X": np.asarray(X, float), "F": np.asarray(F, float), "G": np.asarray(G, float),
            "CV": np.asarray(CV, float).reshape(len(pop), -1)}
-    for k in _DATA_KEYS:
+    for k in SURVIVAL_DATA:
         vals = [ind.data.get(k) for ind in pop]
         out[f"data_{k}"] = np.array([np.nan if v is None else float(v) for v in vals], dtype=float)
     return out
@@ -149,7 +146,7 @@ def algorithm_arrays(algorithm) -> dict[str, np.ndarray]:
 
 def population_from_arrays(arrays: dict[str, np.ndarray]) -> Population:
     n = len(arrays["X"])
-    data = {k: a for k in _DATA_KEYS if (a := arrays.get(f"data_{k}")) is not None and len(a) == n}
+    data = {k: a for k in SURVIVAL_DATA if (a := arrays.get(f"data_{k}")) is not None and len(a) == n}
     return individuals(arrays["X"], arrays["F"], arrays["G"], np.zeros((n, 0)), arrays["CV"], data)
 
 
@@ -185,7 +182,7 @@ def validate_state(path: Path, arrays: dict[str, np.ndarray], meta: dict, proble
     span = problem.xu - problem.xl
     if ((X < problem.xl - 1e-9 * span) | (X > problem.xu + 1e-9 * span)).any():
         bad("X holds designs outside the study's bounds")
-    for k in _DATA_KEYS:
+    for k in SURVIVAL_DATA:
         a = arrays.get(f"data_{k}")
         if a is None or a.shape != (n,):
             bad(f"the survival data {k} is missing or of the wrong length")
