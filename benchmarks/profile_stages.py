@@ -44,7 +44,7 @@ from railopt.system import build  # noqa: E402
 
 #: (label, the kernel line the stage ends before): a stop is inserted before the first line matching
 STAGES = [("balancing and the change to the half bases", r"_schur\(Ae\)"),
-          ("Schur forms (dgees, two halves)", r"_augmented_schur\(Te"),
+          ("Schur forms (Francis QR, two halves)", r"_augmented_schur\(Te"),
           ("matrix exponentials (one per half)", r"be = np\.zeros"),
           ("delay terms and Q", r"_sylvester\(Tfe, Tfe"),
           ("Sylvester solves (three blocks)", r"_filtered_a\(Ae"),

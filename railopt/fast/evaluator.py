@@ -7,8 +7,9 @@ same time grid), organised for speed:
 * the bounce/pitch decoupling of a symmetric vehicle (:mod:`.symmetry`),
   verified design by design, otherwise the full model;
 * the track low-pass treated as a cascade (no Schur step for its states);
-* one matrix exponential per half and design for both the delayed-input terms
-  and the zero-order hold of the gradient;
+* one matrix exponential per half and design for the delayed-input terms, and
+  one more for the zero-order hold of the gradient only where the record is
+  not stepped mode by mode;
 * each design balanced by an exact diagonal similarity (powers of 2);
 * the gradient recursion stepped mode by mode (O(n) per step, the exact
   zero-order hold in the eigenvector coordinates of the Schur factor) where
@@ -21,7 +22,8 @@ same time grid), organised for speed:
 * every half in the coordinates of its real Schur form (one factorisation for
   the Lyapunov solve, the exponential, the delay terms and the gradient);
 * compiled loops over the population (:mod:`.kernels`), in parallel threads,
-  with LAPACK ``dgees`` for the Schur step, ``dtrevc`` for the eigenvectors of the
+  with a compiled Francis QR for the Schur step (:mod:`.schur`; LAPACK ``dgees`` where
+  it does not converge), ``dtrevc`` for the eigenvectors of the
   stopping bound and compiled Bartels–Stewart substitution for the Sylvester steps;
 * gradient outputs that are identical for the whole population (F_a = F_c
   for an ideal actuator) or identically zero (passive) computed once or not at
@@ -218,29 +220,32 @@ def _run(A, B, Cs, Cg, basis: Basis, track: Track, tau, dt, acc, ksteps, integra
     Y = np.full((P, Cs.shape[1], Cs.shape[1]), np.inf)
     info = np.zeros(P, dtype=np.int64)
     width = lambda nz: -(-(nz + pg) // 4) * 4 if nz else 0   # [z_next; y] rows, padded for the vector loop
-    zoh = [np.zeros((P, ne + me, width(ne + me))), np.zeros((P, me, width(ne + me))),
-           np.zeros((P, no + mo, width(no + mo))), np.zeros((P, mo, width(no + mo)))]
-    decay = []
-    for nh, mh in ((ne, me), (no, mo)):
-        decay += [np.zeros((P, nh, nh)), np.zeros((P, nh, mh)), np.zeros((P, pg, mh)), np.zeros((P, pg)),
-                  np.zeros((P, pg, nh)), np.zeros((P, nh), dtype=np.int64), np.zeros(P, dtype=np.int64),
-                  np.zeros((P, pg, nh)), np.zeros((P, nh, 2)), np.zeros((P, nh, mh))]
+    halves = []
+    for nh, mh in ((ne, me), (no, mo)):     # stopping data (kernels._decay_data), then the Schur data
+        halves.append([np.zeros((P, nh, nh)), np.zeros((P, nh, mh)), np.zeros((P, pg, mh)), np.zeros((P, pg)),
+                       np.zeros((P, pg, nh)), np.zeros((P, nh), dtype=np.int64), np.zeros(P, dtype=np.int64),
+                       np.zeros((P, pg, nh)), np.zeros((P, nh, 2)), np.zeros((P, nh, mh)),
+                       np.zeros((P, nh, nh)), np.zeros((P, nh, mh)), np.zeros((P, pg, nh + mh))])
+    decay = halves[0] + halves[1]
     run = np.ones(P, dtype=np.bool_)
+    a = -1.0 / track.eps
     _parallel(kernels.phase_stochastic,
               (A, B, Cs, Cg, run, basis.eidx, basis.ew, basis.oidx, basis.ow,
                basis.ieidx, basis.iew, basis.ioidx, basis.iow,
-               -1.0 / track.eps, noise_intensity(track), dt, ksteps, tau, integral, MARGIN,
-               _probes(ne + me + no + mo), RESIDUAL_TOL, MODAL_BOUND, Y, info, *zoh, *decay), P, threads, chunk=2)
+               a, noise_intensity(track), dt, ksteps, tau, integral, MARGIN,
+               _probes(ne + me + no + mo), RESIDUAL_TOL, MODAL_BOUND, Y, info, *decay), P, threads, chunk=2)
     peaks = np.full((P, pg), np.nan)
     steps = np.zeros(P, dtype=np.int64)
     modal = np.zeros(P, dtype=np.int64)
     if pg:
         acc_h, change, k_quiet = _half_inputs(basis, acc)
-        _parallel(kernels.phase_gradient, (*zoh, acc_h, change, me, *decay, RECORD_TOL, dt, k_quiet, STOP_EARLY,
+        zoh = [np.zeros((P, ne + me, width(ne + me))), np.zeros((P, me, width(ne + me))),
+               np.zeros((P, no + mo, width(no + mo))), np.zeros((P, mo, width(no + mo)))]
+        _parallel(kernels.phase_gradient, (*zoh, acc_h, change, me, *decay, a, RECORD_TOL, dt, k_quiet, STOP_EARLY,
                                            info == kernels.OK, peaks, steps, modal),
                   P, threads, chunk=2)
     good = info == kernels.OK
-    kind_e, kind_o = decay[6], (decay[16] if no else np.full(P, 2))
+    kind_e, kind_o = halves[0][6], (halves[1][6] if no else np.full(P, 2))
     last_run["modal_bound"] = last_run.get("modal_bound", 0) + int(((kind_e > 0) & (kind_o > 0))[good].sum())
     last_run["modal_steps"] = last_run.get("modal_steps", 0) + int(((kind_e == 2) & (kind_o == 2))[good].sum())
     last_run["modal_records"] = last_run.get("modal_records", 0) + int(modal[good].sum())

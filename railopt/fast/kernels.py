@@ -9,8 +9,9 @@ Each basis vector has at most two non-zero entries, given as index pairs and
 weights, so the change of basis is done here entry by entry.
 
 For each half ``h`` with ``n`` states and ``m`` track inputs, everything is
-computed in the coordinates of the real Schur form ``A_h = U T U^T`` (LAPACK
-``dgees``, one factorisation per half and design):
+computed in the coordinates of the real Schur form ``A_h = U T U^T`` (compiled
+Francis QR, :mod:`railopt.fast.schur`, LAPACK ``dgees`` where it does not
+converge; one factorisation per half and design):
 
 * stochastic track (Eq. 3.99): the half filtered by the 20 Hz low-pass,
   ``A_f = [[A_h, B_h], [0, a I]]``, is block upper triangular (cascade), so its
@@ -19,8 +20,9 @@ computed in the coordinates of the real Schur form ``A_h = U T U^T`` (LAPACK
   The white-input columns ``b_j`` live on the filter states, which ``U_f``
   leaves alone, so the right-hand side ``Q' = U_f^T Q U_f`` is formed directly
   from the delayed-input cross terms ``e^{T_f d} b_i`` (by powers of
-  ``e^{T_f dt}``, formed by repeated squaring, when the delays are whole
-  multiples of the gradient step ``dt``, otherwise one ``expm`` per delay),
+  ``e^{T_f dt}``, one exponential of the quasi-triangular ``T_f dt``, formed
+  by repeated squaring, when the delays are whole multiples of the gradient
+  step ``dt``, otherwise one ``expm`` per delay),
   and the covariance blocks solve
   ``T_f,h X'_hk + X'_hk T_f,k^T + Q'_hk = 0`` by compiled Bartels–Stewart back
   substitution (:func:`_sylvester`); ``Y = (C U_f) X' (C U_f)^T``;
@@ -29,9 +31,10 @@ computed in the coordinates of the real Schur form ``A_h = U T U^T`` (LAPACK
 
       M = [[T, U^T B_h, U^T B_h, 0], [0, a I, 0, 0], [0, 0, 0, I], [0, 0, 0, 0]] dt
 
-  gives both ``e^{T_f dt}`` (rows/columns x, f) and the ZOH pair
-  ``Phi, Gamma`` (rows x, v; columns x, v and a), because each of the two
-  sub-systems is closed under M (block-triangular structure).
+  gives the ZOH pair ``Phi, Gamma`` (rows x, v; columns x, v and a), because
+  that sub-system is closed under M (block-triangular structure); its
+  leading block (rows/columns x, f) is ``T_f dt``.  It is formed only for a
+  design whose record is stepped by ``Phi`` (see below).
 
 Where the eigenvectors of ``T`` (LAPACK ``dtrevc``) are well conditioned the
 gradient record is stepped mode by mode, ``xi <- D xi + G a`` in the
@@ -52,6 +55,7 @@ from numba import njit
 
 from .expm import _norm1, expm, qsolve, solve
 from .lapack import from_f, schur_f, to_f, trevc_f, trsyl_f
+from .schur import real_schur
 
 __all__ = ["phase_stochastic", "phase_gradient", "refine_peak_1d"]
 
@@ -253,10 +257,20 @@ def _input_weights(iidx, iw, a):
 
 @njit(cache=True, nogil=True)
 def _schur(Ah):
-    """Real Schur form ``A = U T U^T``; returns ``T, U, max Re(eig), info``."""
+    """Real Schur form ``A = U T U^T`` in canonical form; returns ``T, U, max Re(eig), info``.
+
+    Compiled Francis QR (:func:`railopt.fast.schur.real_schur`); LAPACK ``dgees`` where that
+    does not converge.
+    """
     n = Ah.shape[0]
     if n == 0:
         return np.zeros((0, 0)), np.zeros((0, 0)), -np.inf, 0
+    T, U, info = real_schur(Ah)
+    if info == 0:
+        top = -np.inf
+        for i in range(n):                 # canonical form: Re of a pair on both diagonal entries
+            top = max(top, T[i, i])
+        return T, U, top, 0
     af = to_f(Ah)
     vsf = np.empty((n, n))
     wr = np.empty(n)
@@ -928,15 +942,20 @@ def _relative_residual(Afe, Ufe, Xee, Afo, Ufo, Xoo, Xeo, Qee, Qoo, Qeo, probe):
 @njit(cache=True, nogil=True)
 def phase_stochastic(A, B, Cs, Cg, run, eidx, ew, oidx, ow, ieidx, iew, ioidx, iow,
                      a, q, dt, ksteps, tau, integral, margin, probe, tol,
-                     modal, Y, info, Phi_e, Gam_e, Phi_o, Gam_o,
-                     P_e, S_e, M_e, g_e, W_e, pair_e, mod_e, Vm_e, D_e, G_e,
-                     P_o, S_o, M_o, g_o, W_o, pair_o, mod_o, Vm_o, D_o, G_o, lo, hi):
-    """Covariances ``Y`` of the stochastic outputs and the ZOH data of the gradient, designs ``lo:hi``.
+                     modal, Y, info,
+                     P_e, S_e, M_e, g_e, W_e, pair_e, mod_e, Vm_e, D_e, G_e, T_e, Bs_e, Cq_e,
+                     P_o, S_o, M_o, g_o, W_o, pair_o, mod_o, Vm_o, D_o, G_o, T_o, Bs_o, Cq_o, lo, hi):
+    """Covariances ``Y`` of the stochastic outputs and the data of the gradient, designs ``lo:hi``.
 
     ``Cs``, ``Cg``: output rows on ``[x; v]`` (``n + 4`` columns).  Fills ``Y``
-    (P, ps, ps), ``info`` (0 ok), the gradient arrays ``Phi_h``, ``Gam_h`` of
-    :func:`_fuse` and the stopping data of :func:`_decay_data` (``modal``:
-    the modal bound where it is well conditioned).
+    (P, ps, ps), ``info`` (0 ok), the stopping data of :func:`_decay_data`
+    (``modal``: the modal bound where it is well conditioned) and each half's
+    Schur factor ``T_h``, ``Bs_h = U^T B_h`` and gradient rows ``Cq_h`` in
+    those coordinates, from which :func:`phase_gradient` forms the dense step
+    matrices of a design it does not step mode by mode (:func:`_dense_steps`).
+    The filtered transition ``e^{T_f dt}`` of the delay terms is the
+    exponential of ``T_f dt`` alone, the leading block of the module
+    docstring's ``M`` (closed under it).
     """
     P = A.shape[0]
     n = A.shape[1]
@@ -978,13 +997,11 @@ def phase_stochastic(A, B, Cs, Cg, run, eidx, ew, oidx, ow, ieidx, iew, ioidx, i
         Tfo, Ufo = _augmented_schur(To, Uo, Bo, a)
         Bse = np.ascontiguousarray(Tfe[:ne, ne:])          # U^T B of each half
         Bso = np.ascontiguousarray(Tfo[:no, no:])
-        # one exponential per half, in its Schur coordinates: filtered transition and gradient ZOH
-        Fe, Phe, Gae = _split_exp(expm(_augmented_m(Te, Bse, a, dt)), ne, me)
+        # one exponential per half, in its Schur coordinates: the filtered transition e^{T_f dt}
+        Fe = expm(Tfe * dt)
         Fo = np.zeros((no + mo, no + mo))
-        Pho = np.zeros((no + mo, no + mo))
-        Gao = np.zeros((no + mo, mo))
         if no + mo > 0:
-            Fo, Pho, Gao = _split_exp(expm(_augmented_m(To, Bso, a, dt)), no, mo)
+            Fo = expm(Tfo * dt)
         # white-input columns b_j in each half (filter coordinates, unchanged by diag(U, I))
         be = np.zeros((ne + me, 4))
         be[ne:, :] = Ge
@@ -1022,9 +1039,9 @@ def phase_stochastic(A, B, Cs, Cg, run, eidx, ew, oidx, ow, ieidx, iew, ioidx, i
         # gradient data in the Schur coordinates [U^T x; v] of each half
         Cge = _schur_rows(_rows_transform(Cgd, n, eidx, ew, ieidx, iew), Ue)
         Cgo = _schur_rows(_rows_transform(Cgd, n, oidx, ow, ioidx, iow), Uo)
-        _fuse(Phe, Gae, Cge, Phi_e[d], Gam_e[d])
+        T_e[d], Bs_e[d], Cq_e[d] = Te, Bse, Cge
         if no + mo > 0:
-            _fuse(Pho, Gao, Cgo, Phi_o[d], Gam_o[d])
+            T_o[d], Bs_o[d], Cq_o[d] = To, Bso, Cgo
         S_e[d], M_e[d], g_e[d], mod_e[d] = _decay_data(Te, Bse, Cge, modal, P_e[d], W_e[d], pair_e[d], Vm_e[d],
                                                        D_e[d], G_e[d], dt)
         S_o[d], M_o[d], g_o[d], mod_o[d] = _decay_data(To, Bso, Cgo, modal, P_o[d], W_o[d], pair_o[d], Vm_o[d],
@@ -1077,6 +1094,16 @@ def _fuse(Phi, Gam, Cg, PhT, GaT):
     for c in range(Gam.shape[1]):
         for r in range(nz):
             GaT[c, r] = Gam[r, c]
+
+
+@njit(cache=True, nogil=True)
+def _dense_steps(T, Bs, Cq, a, dt, PhT, GaT):
+    """The fused step matrices of :func:`_fuse` for one half from its Schur data: the exponential of
+    ``M dt`` (module docstring) split into ``Phi, Gamma`` (:func:`_split_exp`)."""
+    n = T.shape[0]
+    m = Bs.shape[1]
+    _, Phi, Gam = _split_exp(expm(_augmented_m(T, Bs, a, dt)), n, m)
+    _fuse(Phi, Gam, Cq, PhT, GaT)
 
 
 @njit(cache=True, nogil=True, fastmath=True)
@@ -1371,9 +1398,9 @@ def _modal_record(mr, mi, hre, him, gr, gi, W2, K, Ke, err_e, err_o, Mv, acc, ch
 
 @njit(cache=True, nogil=True)
 def phase_gradient(Phi_e, Gam_e, Phi_o, Gam_o, acc, change, me,
-                   P_e, S_e, M_e, g_e, W_e, pair_e, mod_e, Vm_e, D_e, G_e,
-                   P_o, S_o, M_o, g_o, W_o, pair_o, mod_o, Vm_o, D_o, G_o,
-                   record_tol, dt, k_quiet, stop, run, peaks, steps, modal, lo, hi):
+                   P_e, S_e, M_e, g_e, W_e, pair_e, mod_e, Vm_e, D_e, G_e, T_e, Bs_e, Cq_e,
+                   P_o, S_o, M_o, g_o, W_o, pair_o, mod_o, Vm_o, D_o, G_o, T_o, Bs_o, Cq_o,
+                   a, record_tol, dt, k_quiet, stop, run, peaks, steps, modal, lo, hi):
     """Gradient peaks of every output row, ``peaks`` (P, p), designs ``lo:hi``, exact ZOH recursion.
 
     ``acc`` (N, me + mo): the track accelerations of the even half (first ``me``
@@ -1388,8 +1415,11 @@ def phase_gradient(Phi_e, Gam_e, Phi_o, Gam_o, acc, change, me,
     (:func:`_modal_data` kind 2) the whole record is stepped mode by mode
     (:func:`_modal_record`, O(n) per step) instead of by ``Phi``, and kept
     where its rounding estimate is at most ``record_tol`` times every peak
-    (``modal[d]`` 1), otherwise stepped again by ``Phi``.  ``steps[d]``
-    receives the number of steps taken.
+    (``modal[d]`` 1), otherwise stepped again by ``Phi``.  ``Phi`` and
+    ``Gamma`` are formed here, only for a design stepped by them
+    (:func:`_dense_steps` of the Schur data ``T_h, Bs_h, Cq_h`` that
+    :func:`phase_stochastic` keeps; ``a`` the track filter's pole).
+    ``steps[d]`` receives the number of steps taken.
     """
     p = peaks.shape[1]
     N = acc.shape[0]
@@ -1462,6 +1492,10 @@ def phase_gradient(Phi_e, Gam_e, Phi_o, Gam_o, acc, change, me,
                 best[:] = 0.0
                 kbest[:] = 0
                 last = N - 1
+        if not free:
+            _dense_steps(T_e[d], Bs_e[d], Cq_e[d], a, dt, Phe, Gae)
+            if nzo > 0:
+                _dense_steps(T_o[d], Bs_o[d], Cq_o[d], a, dt, Pho, Gao)
         for k in range(N if not free else 0):
             quiet = k >= k_quiet
             _step(Phe, Gae, ze, acc_e[k], we, quiet)          # we = [z_e(k+1); y_e(k)]
