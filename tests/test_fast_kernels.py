@@ -1,7 +1,7 @@
 """Structured building blocks of the compiled kernels, each against a dense reference.
 
 The quasi-triangular exponential and solves (railopt.fast.expm), the Sylvester
-solve and the delay vectors by repeated squaring (railopt.fast.kernels) are
+and Lyapunov solves and the delay vectors by repeated squaring (railopt.fast.kernels) are
 checked against SciPy's dense routines on random real Schur forms with 1 x 1
 and 2 x 2 diagonal blocks; no timing is asserted.
 """
@@ -99,6 +99,32 @@ def test_sylvester_blocks_of_every_shape():
             assert np.abs(X - ref).max() <= 1e-12 * np.abs(ref).max()
     T = np.array([[1.0, 2.0], [-0.5, 1.0]])
     _, info = kernels._sylvester(T, -T, np.ones((2, 2)))    # eigenvalues of T1 and -T2 meet
+    assert info == 1
+
+
+def test_lyapunov_solve_of_symmetric_right_hand_sides():
+    """The symmetric substitution (half the blocks, the rest by transposition) against the general
+    Sylvester one and SciPy's Lyapunov solver: filtered halves (a repeated real pole after the Schur
+    factor), lightly damped pairs and a lone 1 x 1 block; a singular case is reported."""
+    rng = np.random.default_rng(16)
+    for n, pairs, damping in ((1, 0, 1.0), (2, 1, 1.0), (3, 1, 1e-3), (9, 3, 1.0), (14, 6, 1e-3), (13, 4, 1.0)):
+        T = quasi_triangular(rng, n, pairs)
+        T -= np.diag(np.diag(T)) + damping * np.eye(n)
+        Tf = np.zeros((n + 2, n + 2))                    # the track filter's states: a I after T
+        Tf[:n, :n] = T
+        Tf[:n, n:] = rng.standard_normal((n, 2))
+        Tf[n:, n:] = -125.0 * np.eye(2)
+        for M in (T, Tf):
+            G = rng.standard_normal((M.shape[0], 3))
+            Q = G @ G.T
+            X, info = kernels._lyapunov(M, Q)
+            assert info == 0
+            assert np.abs(X - X.T).max() <= 1e-15 * np.abs(X).max()       # transposes (2 x 2 diagonal blocks: rounding)
+            ref = sla.solve_continuous_lyapunov(M, -Q)
+            assert np.abs(X - ref).max() <= 1e-12 * np.abs(ref).max()
+            Xs, _ = kernels._sylvester(M, M, Q)
+            assert np.abs(X - Xs).max() <= 1e-13 * np.abs(Xs).max()
+    _, info = kernels._lyapunov(np.array([[0.0, 1.0], [0.0, -1.0]]), np.eye(2))    # eigenvalue 0: 0 + 0 = 0
     assert info == 1
 
 

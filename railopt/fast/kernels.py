@@ -361,8 +361,13 @@ def _solve4(K, r):
 
 
 @njit(cache=True, nogil=True)
-def _sylvester(T1, T2, Qp):
+def _substitution(T1, T2, Qp, symmetric):
     """``X'`` with ``T1 X' + X' T2^T + Q' = 0`` for quasi-triangular ``T1``, ``T2`` (Schur coordinates).
+
+    ``symmetric``: ``T1 = T2`` and ``Q'`` symmetric (a Lyapunov equation, :func:`_lyapunov`), so ``X'``
+    is symmetric: each block row is solved only up to its diagonal block, the blocks after it being the
+    transposes of blocks solved before (their terms enter the panel's right-hand side), about half the
+    work.
 
     Bartels–Stewart back substitution by block rows of ``T1`` (from the last):
     the row panel's right-hand side ``R`` is updated by one product with the
@@ -395,17 +400,25 @@ def _sylvester(T1, T2, Qp):
         R1 = R[1]
         Q0 = Qp[i0]
         Q1 = Qp[i_end - 1]
-        for j in range(n2):
+        w = i_end if symmetric else n2            # symmetric: columns up to block I, and - X[I, I_end:] T2[:, I_end:]^T
+        for j in range(w):
             R0[j] = -Q0[j]
             R1[j] = -Q1[j]
         for k in range(i_end, n1):
             t0 = T1[i0, k]
             t1 = T1[i_end - 1, k] if si == 2 else 0.0
             Xk = X[k]
-            for j in range(n2):
+            for j in range(w):
                 R0[j] -= t0 * Xk[j]
                 R1[j] -= t1 * Xk[j]
-        j_end = n2
+            if symmetric:
+                x0 = X[i0, k]
+                x1 = X[i_end - 1, k] if si == 2 else 0.0
+                Tk = T2T[k]
+                for j in range(w):
+                    R0[j] -= x0 * Tk[j]
+                    R1[j] -= x1 * Tk[j]
+        j_end = w
         while j_end > 0:
             j0 = b2[j_end - 1]
             sj = j_end - j0
@@ -467,8 +480,25 @@ def _sylvester(T1, T2, Qp):
                     R0[j] -= x0 * Tb[j]
                     R1[j] -= x1 * Tb[j]
             j_end = j0
+        if symmetric:                             # this row's blocks, transposed into the rows before
+            for rr in range(i0, i_end):
+                for j in range(i0):
+                    X[j, rr] = X[rr, j]
         i_end = i0
     return X, 0
+
+
+@njit(cache=True, nogil=True)
+def _sylvester(T1, T2, Qp):
+    """``X'`` with ``T1 X' + X' T2^T + Q' = 0`` (:func:`_substitution`); returns ``(X', info)``."""
+    return _substitution(T1, T2, Qp, False)
+
+
+@njit(cache=True, nogil=True)
+def _lyapunov(T, Qp):
+    """``X'`` with ``T X' + X' T^T + Q' = 0`` for a symmetric ``Q'`` (:func:`_substitution`, symmetric)."""
+    return _substitution(T, T, Qp, True)
+
 
 
 #: largest condition estimate ``||V||_1 ||V^-1||_1`` of a half's eigenvector matrix for the modal stopping bound
@@ -1012,8 +1042,8 @@ def phase_stochastic(A, B, Cs, Cg, run, eidx, ew, oidx, ow, ieidx, iew, ioidx, i
         Qee = _q_block(be, phe, be, phe, q)               # Q' = Uf^T Q Uf, blocks
         Qoo = _q_block(bo, pho, bo, pho, q)
         Qeo = _q_block(be, phe, bo, pho, q)
-        Xee, s1 = _sylvester(Tfe, Tfe, Qee)
-        Xoo, s2 = _sylvester(Tfo, Tfo, Qoo)
+        Xee, s1 = _lyapunov(Tfe, Qee)
+        Xoo, s2 = _lyapunov(Tfo, Qoo)
         Xeo, s3 = _sylvester(Tfe, Tfo, Qeo)
         if s1 != 0 or s2 != 0 or s3 != 0:
             info[d] = SYLVESTER_FAILED
