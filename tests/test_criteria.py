@@ -155,3 +155,22 @@ def test_sweep_summary_table(tmp_path):
     assert r["II_improvement_J1_vs_S0_pct"] == 47.0 and np.isnan(r["III_J1sup_pct_g"])   # III not met: empty
     lines = format_summary(t)
     assert len(lines) == 2 and "-20.0" in lines[1]
+
+
+def test_fs0_pick_reads_the_met_rows_of_the_criterion_as_written():
+    """The F&S0 pick: the criterion's met rows with a finite comfort value, the requested kind first, as the
+    CSV reads back (met as bool or text in any case, a non-default index, the comfort column missing)."""
+    table = pd.DataFrame({"criterion": ["I", "I", "I", "II", "II", "III"],
+                          "pick": ["refined", "front", "front", "refined", "front", "front"],
+                          "met": [False, "TRUE", True, "true", "False", True],
+                          "J1sup_pct_g": [1.0, np.nan, 1.2, 1.3, 1.4, 1.5]}, index=[10, 11, 12, 13, 14, 15])
+    assert cr.fs0_pick(table, "I", "refined").name == 12          # refined row not met, the NaN row skipped
+    assert cr.fs0_pick(table, "I", "front").name == 12
+    assert cr.fs0_pick(table, "II", "front").name == 13           # no met front row: the met refined one
+    assert cr.fs0_pick(table, "III", "refined").name == 15
+    assert cr.fs0_pick(table, "IV") is None
+    assert cr.fs0_pick(table, "I", comfort="J1wbsup_pct_g") is None
+    assert cr.fs0_pick(table.drop(columns="pick"), "II").name == 13
+    assert cr.fs0_pick(None, "I") is None
+    row = cr.fs0_pick(table, "III", "front")
+    assert row["J1sup_pct_g"] == 1.5 and row["pick"] == "front"

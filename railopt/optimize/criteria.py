@@ -270,16 +270,20 @@ def fs0_pick(table: pd.DataFrame | None, criterion: str, kind: str = "refined",
     """The met pick of ``criterion`` in an F&S0 criteria table, of ``kind`` (front/refined) when it has one."""
     if table is None or "criterion" not in table or "met" not in table:
         return None
-    met = table["met"].astype(str).str.lower() == "true"
-    rows = table[(table["criterion"].astype(str) == criterion) & met]
-    rows = rows[[np.isfinite(float(v)) for v in rows.get(comfort, pd.Series(np.nan, index=rows.index))]]
-    if rows.empty:
+    text = lambda col: np.array([str(v) for v in table[col]], dtype=object)     # the rows as text, as written
+    rows = np.flatnonzero((text("criterion") == criterion) & (np.char.lower(text("met").astype(str)) == "true"))
+    if comfort in table:
+        values = table[comfort].to_numpy()
+        rows = rows[[np.isfinite(float(values[i])) for i in rows]]
+    else:
+        rows = rows[:0]
+    if not rows.size:
         return None
-    if "pick" in rows:
-        same = rows[rows["pick"].astype(str) == kind]
-        if len(same):
-            return same.iloc[0]
-    return rows.iloc[0]
+    if "pick" in table:
+        same = rows[text("pick")[rows] == kind]
+        if same.size:
+            return table.iloc[int(same[0])]
+    return table.iloc[int(rows[0])]
 
 
 def pick_all(front: pd.DataFrame, s0_J1sup: float | None, param_columns: Sequence[str],
