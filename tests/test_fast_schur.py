@@ -127,3 +127,35 @@ def test_standard_block_is_a_rotation_to_canonical_form(abcd):
     else:
         ev = np.sort(np.linalg.eigvals(M).real)
         assert np.sort([a2, d2]) == pytest.approx(ev, abs=1e-7 * np.abs(M).max())
+
+
+def test_schur_step_falls_back_to_lapack_when_the_qr_does_not_converge(monkeypatch):
+    """Where the compiled QR reports no convergence the kernel's Schur step is LAPACK's (the step's own
+    Python source run with the QR replaced by one that fails)."""
+    rng = np.random.default_rng(11)
+    A = rng.standard_normal((9, 9)) - 3.0 * np.eye(9)
+    calls = []
+
+    def failing(M):
+        calls.append(M.shape)
+        return np.zeros_like(M), np.zeros_like(M), 1
+
+    monkeypatch.setattr(kernels, "real_schur", failing)
+    T, U, top, info = kernels._schur.py_func(A)
+    assert calls == [(9, 9)] and info == 0
+    _check_schur(A, T, U)
+    assert top == pytest.approx(np.linalg.eigvals(A).real.max(), rel=1e-12)
+
+
+def test_schur_reports_no_convergence_within_its_step_limit():
+    """The step limit is what ends a QR iteration that does not converge: a matrix needing more Francis
+    steps than a tiny limit allows reports info 1 (the kernel then calls LAPACK)."""
+    from railopt.fast import schur
+    A = np.random.default_rng(12).standard_normal((12, 12))
+    T, U, info = schur.real_schur(A)
+    assert info == 0
+    H, Z = A.copy(), np.eye(12)
+    schur._hessenberg(H, Z)
+    assert np.abs(Z @ H @ Z.T - A).max() <= 1e-13 * np.abs(A).max()
+    assert np.all(np.tril(H, -2) == 0.0)
+    assert schur._qr(H, Z, 2) == 1

@@ -25,7 +25,8 @@ converge; one factorisation per half and design):
   step ``dt``, otherwise one ``expm`` per delay),
   and the covariance blocks solve
   ``T_f,h X'_hk + X'_hk T_f,k^T + Q'_hk = 0`` by compiled Bartels–Stewart back
-  substitution (:func:`_sylvester`); ``Y = (C U_f) X' (C U_f)^T``;
+  substitution (:func:`_sylvester`; the symmetric one, :func:`_lyapunov`, for
+  the two diagonal blocks); ``Y = (C U_f) X' (C U_f)^T``;
 * gradient (Eq. 3.89): exact zero-order hold of ``[U^T x; v]`` driven by the
   piecewise-constant track acceleration.  One exponential of
 
@@ -364,11 +365,6 @@ def _solve4(K, r):
 def _substitution(T1, T2, Qp, symmetric):
     """``X'`` with ``T1 X' + X' T2^T + Q' = 0`` for quasi-triangular ``T1``, ``T2`` (Schur coordinates).
 
-    ``symmetric``: ``T1 = T2`` and ``Q'`` symmetric (a Lyapunov equation, :func:`_lyapunov`), so ``X'``
-    is symmetric: each block row is solved only up to its diagonal block, the blocks after it being the
-    transposes of blocks solved before (their terms enter the panel's right-hand side), about half the
-    work.
-
     Bartels–Stewart back substitution by block rows of ``T1`` (from the last):
     the row panel's right-hand side ``R`` is updated by one product with the
     rows already solved, then the blocks of the row are solved from the last
@@ -380,6 +376,11 @@ def _substitution(T1, T2, Qp, symmetric):
     ``T1_II X + X T2_JJ^T``) by :func:`_solve4`.  Returns ``(X', info)``,
     info 1 where a small system is singular (eigenvalues of ``T1`` and
     ``-T2`` meet).
+
+    ``symmetric``: ``T1 = T2`` and ``Q'`` symmetric (a Lyapunov equation, :func:`_lyapunov`), so ``X'``
+    is symmetric: each block row is solved only up to its diagonal block, the blocks after it being the
+    transposes of blocks solved before (their terms enter the panel's right-hand side), about half the
+    work.
     """
     n1 = T1.shape[0]
     n2 = T2.shape[0]
@@ -498,7 +499,6 @@ def _sylvester(T1, T2, Qp):
 def _lyapunov(T, Qp):
     """``X'`` with ``T X' + X' T^T + Q' = 0`` for a symmetric ``Q'`` (:func:`_substitution`, symmetric)."""
     return _substitution(T, T, Qp, True)
-
 
 
 #: largest condition estimate ``||V||_1 ||V^-1||_1`` of a half's eigenvector matrix for the modal stopping bound

@@ -224,15 +224,22 @@ def _francis_step(H, Z, l, hi, tr, det):
 @njit(cache=True, nogil=True)
 def real_schur(A):
     """Real Schur form ``A = U T U^T`` (module docstring): returns ``(T, U, info)``, ``info`` 0 on success,
-    1 when the QR iteration did not converge (``T``, ``U`` then unusable)."""
+    1 when the QR iteration did not converge within ``30 max(10, n)`` steps (``T``, ``U`` then unusable)."""
     n = A.shape[0]
     H = np.ascontiguousarray(A).copy()
     Z = np.eye(n)
     _hessenberg(H, Z)
+    return H, Z, _qr(H, Z, 30 * max(10, n))
+
+
+@njit(cache=True, nogil=True)
+def _qr(H, Z, limit):
+    """Upper Hessenberg ``H`` to Schur canonical form in place, the rotations accumulated into ``Z``;
+    returns 0, or 1 after ``limit`` Francis steps without convergence."""
+    n = H.shape[0]
     hi = n - 1
     its = 0
     steps = 0
-    limit = 30 * max(10, n)
     while hi >= 0:
         l = hi                                     # top of the unreduced block that ends at hi
         while l > 0:
@@ -265,7 +272,7 @@ def real_schur(A):
             continue
         steps += 1
         if steps > limit:
-            return H, Z, 1
+            return 1
         its += 1
         if its % 10 == 0:                          # exceptional shift (dlahqr)
             s = abs(H[hi, hi - 1]) + abs(H[hi - 1, hi - 2])
@@ -276,4 +283,4 @@ def real_schur(A):
             tr = H[hi - 1, hi - 1] + H[hi, hi]
             det = H[hi - 1, hi - 1] * H[hi, hi] - H[hi - 1, hi] * H[hi, hi - 1]
         _francis_step(H, Z, l, hi, tr, det)
-    return H, Z, 0
+    return 0
