@@ -406,19 +406,13 @@ def _substitution(T1, T2, Qp, symmetric):
             R0[j] = -Q0[j]
             R1[j] = -Q1[j]
         for k in range(i_end, n1):
-            t0 = T1[i0, k]
-            t1 = T1[i_end - 1, k] if si == 2 else 0.0
-            Xk = X[k]
-            for j in range(w):
-                R0[j] -= t0 * Xk[j]
-                R1[j] -= t1 * Xk[j]
-            if symmetric:
-                x0 = X[i0, k]
-                x1 = X[i_end - 1, k] if si == 2 else 0.0
-                Tk = T2T[k]
+            for term in range(2 if symmetric else 1):      # T1[I, k] X[k, :], then X[I, k] T2[:, k]^T
+                a0 = T1[i0, k] if term == 0 else X[i0, k]
+                a1 = (T1[i_end - 1, k] if term == 0 else X[i_end - 1, k]) if si == 2 else 0.0
+                u = X[k] if term == 0 else T2T[k]
                 for j in range(w):
-                    R0[j] -= x0 * Tk[j]
-                    R1[j] -= x1 * Tk[j]
+                    R0[j] -= a0 * u[j]
+                    R1[j] -= a1 * u[j]
         j_end = w
         while j_end > 0:
             j0 = b2[j_end - 1]
