@@ -158,4 +158,4 @@ def test_schur_reports_no_convergence_within_its_step_limit():
     schur._hessenberg(H, Z)
     assert np.abs(Z @ H @ Z.T - A).max() <= 1e-13 * np.abs(A).max()
     assert np.all(np.tril(H, -2) == 0.0)
-    assert schur._qr(H, Z, 2) == 1
+    assert schur._qr(H, np.ascontiguousarray(Z.T), 2) == 1

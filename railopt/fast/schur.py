@@ -152,9 +152,9 @@ def standard_block(a, b, c, d):
 
 
 @njit(cache=True, nogil=True)
-def _reflect3(H, Z, k, v0, v1, v2, beta, col0, row1):
+def _reflect3(H, Zt, k, v0, v1, v2, beta, col0, row1):
     """``P = I - beta v v^T`` on rows/columns ``k..k+2``: ``H <- P H P`` (rows from column ``col0``, columns
-    down to row ``row1``), ``Z <- Z P``."""
+    down to row ``row1``), ``Z <- Z P`` held as its transpose ``Zt`` (``Zt <- P Zt``)."""
     n = H.shape[0]
     for j in range(col0, n):
         s = (v0 * H[k, j] + v1 * H[k + 1, j] + v2 * H[k + 2, j]) * beta
@@ -167,14 +167,14 @@ def _reflect3(H, Z, k, v0, v1, v2, beta, col0, row1):
         H[i, k + 1] -= s * v1
         H[i, k + 2] -= s * v2
     for i in range(n):
-        s = (Z[i, k] * v0 + Z[i, k + 1] * v1 + Z[i, k + 2] * v2) * beta
-        Z[i, k] -= s * v0
-        Z[i, k + 1] -= s * v1
-        Z[i, k + 2] -= s * v2
+        s = (Zt[k, i] * v0 + Zt[k + 1, i] * v1 + Zt[k + 2, i] * v2) * beta
+        Zt[k, i] -= s * v0
+        Zt[k + 1, i] -= s * v1
+        Zt[k + 2, i] -= s * v2
 
 
 @njit(cache=True, nogil=True)
-def _reflect2(H, Z, k, v0, v1, beta, col0, row1):
+def _reflect2(H, Zt, k, v0, v1, beta, col0, row1):
     """:func:`_reflect3` for a reflection of rows/columns ``k, k+1``."""
     n = H.shape[0]
     for j in range(col0, n):
@@ -186,13 +186,13 @@ def _reflect2(H, Z, k, v0, v1, beta, col0, row1):
         H[i, k] -= s * v0
         H[i, k + 1] -= s * v1
     for i in range(n):
-        s = (Z[i, k] * v0 + Z[i, k + 1] * v1) * beta
-        Z[i, k] -= s * v0
-        Z[i, k + 1] -= s * v1
+        s = (Zt[k, i] * v0 + Zt[k + 1, i] * v1) * beta
+        Zt[k, i] -= s * v0
+        Zt[k + 1, i] -= s * v1
 
 
 @njit(cache=True, nogil=True)
-def _francis_step(H, Z, l, hi, tr, det):
+def _francis_step(H, Zt, l, hi, tr, det):
     """One implicit double-shift QR step on the unreduced block ``l..hi`` (GVL Algorithm 7.5.2): shifts
     the roots of ``s^2 - tr s + det``; the bulge chased down by 3 x 3 reflections, the last one 2 x 2."""
     x = H[l, l] * H[l, l] + H[l, l + 1] * H[l + 1, l] - tr * H[l, l] + det
@@ -204,7 +204,7 @@ def _francis_step(H, Z, l, hi, tr, det):
             alpha = -math.copysign(alpha, x)
             v0 = x - alpha
             beta = 2.0 / (v0 * v0 + y * y + z * z)
-            _reflect3(H, Z, k, v0, y, z, beta, max(l, k - 1), min(k + 3, hi))
+            _reflect3(H, Zt, k, v0, y, z, beta, max(l, k - 1), min(k + 3, hi))
             if k > l:
                 H[k + 1, k - 1] = 0.0
                 H[k + 2, k - 1] = 0.0
@@ -217,7 +217,7 @@ def _francis_step(H, Z, l, hi, tr, det):
     if alpha != 0.0:
         alpha = -math.copysign(alpha, x)
         v0 = x - alpha
-        _reflect2(H, Z, k, v0, y, 2.0 / (v0 * v0 + y * y), k - 1, hi)
+        _reflect2(H, Zt, k, v0, y, 2.0 / (v0 * v0 + y * y), k - 1, hi)
         H[hi, hi - 2] = 0.0
 
 
@@ -229,13 +229,16 @@ def real_schur(A):
     H = np.ascontiguousarray(A).copy()
     Z = np.eye(n)
     _hessenberg(H, Z)
-    return H, Z, _qr(H, Z, 30 * max(10, n))
+    Zt = np.ascontiguousarray(Z.T)          # the QR steps combine columns of U: rows of U^T, contiguous
+    info = _qr(H, Zt, 30 * max(10, n))
+    return H, np.ascontiguousarray(Zt.T), info
 
 
 @njit(cache=True, nogil=True)
-def _qr(H, Z, limit):
-    """Upper Hessenberg ``H`` to Schur canonical form in place, the rotations accumulated into ``Z``;
-    returns 0, or 1 after ``limit`` Francis steps without convergence."""
+def _qr(H, Zt, limit):
+    """Upper Hessenberg ``H`` to Schur canonical form in place, the transformations accumulated into
+    ``Zt`` (the transpose of ``Z``: ``Zt <- Q^T Zt``); returns 0, or 1 after ``limit`` Francis steps
+    without convergence."""
     n = H.shape[0]
     hi = n - 1
     its = 0
@@ -264,9 +267,9 @@ def _qr(H, Z, limit):
                 H[r, i] = cs * p + sn * q
                 H[r, hi] = cs * q - sn * p
             for r in range(n):
-                p, q = Z[r, i], Z[r, hi]
-                Z[r, i] = cs * p + sn * q
-                Z[r, hi] = cs * q - sn * p
+                p, q = Zt[i, r], Zt[hi, r]
+                Zt[i, r] = cs * p + sn * q
+                Zt[hi, r] = cs * q - sn * p
             hi -= 2
             its = 0
             continue
@@ -282,5 +285,5 @@ def _qr(H, Z, limit):
         else:                                      # the eigenvalues of the trailing 2 x 2 block
             tr = H[hi - 1, hi - 1] + H[hi, hi]
             det = H[hi - 1, hi - 1] * H[hi, hi] - H[hi - 1, hi] * H[hi, hi - 1]
-        _francis_step(H, Z, l, hi, tr, det)
+        _francis_step(H, Zt, l, hi, tr, det)
     return 0
