@@ -65,6 +65,7 @@ MECH_STATES = ("ep1", "ep2", "ep3", "ep4", "zD1", "zD2") + tuple(f"{c}_dot" for 
 SIDE_VIEW_OUTPUTS = (("acc_L", "acc_M", "acc_T", "zD1", "zD2", "zDdot1", "zDdot2", "zDddot1", "zDddot2")
                      + tuple(f"ep{j}" for j in range(1, 5)) + tuple(f"epdot{j}" for j in range(1, 5))
                      + ("vel_L", "vel_T") + tuple(f"{c}_dot" for c in COORDS) + ("Fk1", "Fk2"))
+_ROW = {name: r for r, name in enumerate(SIDE_VIEW_OUTPUTS)}
 
 
 def delays(l_v, l_b, V):
@@ -129,27 +130,27 @@ def side_view(p: dict, k0, c0, b0) -> SSBatch:
     B[:, 0:4, 0:4] = -np.eye(4)
     B[:, 6:12, 0:4] = Minv @ TpT * cp
     B[:, 6:12, 4:6] = -Minv @ TsT
-    # outputs (rows of SIDE_VIEW_OUTPUTS, written in place)
+    # outputs (rows of SIDE_VIEW_OUTPUTS, by name, written in place)
     qdd_A, qdd_B = A[:, 6:12, :], B[:, 6:12, :]
     C = np.zeros((P, len(SIDE_VIEW_OUTPUTS), n))
     D = np.zeros((P, len(SIDE_VIEW_OUTPUTS), 6))
-    for r, s in ((0, 1.0), (1, 0.0), (2, -1.0)):                  # acc_L, acc_M, acc_T
-        C[:, r] = qdd_A[:, 0] + s * l_v[:, None] * qdd_A[:, 1]
-        D[:, r] = qdd_B[:, 0] + s * l_v[:, None] * qdd_B[:, 1]
+    R = _ROW
+    for name, s in (("acc_L", 1.0), ("acc_M", 0.0), ("acc_T", -1.0)):
+        C[:, R[name]] = qdd_A[:, 0] + s * l_v[:, None] * qdd_A[:, 1]
+        D[:, R[name]] = qdd_B[:, 0] + s * l_v[:, None] * qdd_B[:, 1]
     for i in range(2):
-        C[:, 3 + i, 4 + i] = 1.0                                   # zD
-        C[:, 5 + i] = A[:, 4 + i]                                  # zDdot
-        C[:, 7 + i] = np.einsum("pk,pkn->pn", Ts[:, i], qdd_A)     # zDddot
-        D[:, 7 + i] = np.einsum("pk,pkm->pm", Ts[:, i], qdd_B)
+        C[:, R[f"zD{i + 1}"], 4 + i] = 1.0
+        C[:, R[f"zDdot{i + 1}"]] = A[:, 4 + i]
+        C[:, R[f"zDddot{i + 1}"]] = np.einsum("pk,pkn->pn", Ts[:, i], qdd_A)
+        D[:, R[f"zDddot{i + 1}"]] = np.einsum("pk,pkm->pm", Ts[:, i], qdd_B)
+        C[:, R[f"Fk{i + 1}"]] = k0[:, None] * (np.arange(n) == 4 + i) + c0[:, None] * A[:, 4 + i]  # k0 z_D + c0 z_D'
     for j in range(4):
-        C[:, 9 + j, j] = 1.0                                       # ep
-    C[:, 13:17] = A[:, 0:4]                                        # epdot
-    D[:, 13:17] = B[:, 0:4]
-    for r, s in ((17, 1.0), (18, -1.0)):                           # vel_L, vel_T
-        C[:, r, 6] = 1.0
-        C[:, r, 7] = s * l_v
-    for k in range(len(COORDS)):
-        C[:, 19 + k, 6 + k] = 1.0                                  # coordinate rates
-    for i in range(2):                                             # Fk = k0 z_D + c0 z_D'
-        C[:, 25 + i] = k0[:, None] * (np.arange(n) == 4 + i) + c0[:, None] * A[:, 4 + i]
+        C[:, R[f"ep{j + 1}"], j] = 1.0
+        C[:, R[f"epdot{j + 1}"]] = A[:, j]
+        D[:, R[f"epdot{j + 1}"]] = B[:, j]
+    for name, s in (("vel_L", 1.0), ("vel_T", -1.0)):
+        C[:, R[name], 6] = 1.0
+        C[:, R[name], 7] = s * l_v
+    for k, coord in enumerate(COORDS):
+        C[:, R[f"{coord}_dot"], 6 + k] = 1.0
     return SSBatch(A, B, C, D, MECH_STATES, ("vw1", "vw2", "vw3", "vw4", "F1", "F2"), SIDE_VIEW_OUTPUTS)
