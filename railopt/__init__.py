@@ -31,6 +31,13 @@ def env_off(name: str) -> bool:
     return _os.environ.get(name, "1") in ("0", "false", "no", "off")
 
 
+def population_size(values) -> int:
+    """Designs in a mapping of values: the largest ``np.size`` of its values (an array's ``size`` read
+    directly; it is taken several times per closed-loop build)."""
+    import numpy as np
+    return max((v.size if isinstance(v, np.ndarray) else np.size(v)) for v in values.values())
+
+
 #: most worker threads ``RAILOPT_THREADS`` may ask for
 MAX_THREADS = 1024
 

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from . import population_size
 from .linear import SSBatch, append, connect
 from .networks import ParamSpec
 
@@ -124,7 +125,7 @@ def actuator_alone(values, loop: str = "pi", tag: str = "") -> SSBatch:
     ``loop="pi"``: the PI force loop of Eq. 3.81; ``loop="open"``: ``v_c = K F_c``
     with the unit-gain K of :func:`unit_gain` (the comparison of Fig. 3.15–3.16).
     """
-    P = max(np.size(v) for v in values.values())
+    P = population_size(values)
     motor = motor_screw(values, P, tag)
     if loop == "open":
         K = unit_gain(values, P)

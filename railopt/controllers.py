@@ -37,6 +37,7 @@ from typing import Callable
 import numpy as np
 import scipy.linalg as sla
 
+from . import population_size
 from .linear import SSBatch, append, connect, static_gain
 from .networks import ParamSpec
 from .track import velocity_psd
@@ -96,7 +97,7 @@ def second_order_block(a1, a0, nums, inputs, output: str, prefix: str) -> SSBatc
     B = np.zeros((P, 2, len(nums)))
     D = np.zeros((P, 1, len(nums)))
     for j, (n2, n1, n0) in enumerate(nums):
-        n2, n1, n0 = (np.broadcast_to(np.asarray(x, float), (P,)) for x in (n2, n1, n0))
+        n2, n1, n0 = (_vector(x, P) for x in (n2, n1, n0))
         B[:, 0, j] = n1 - a1 * n2
         B[:, 1, j] = n0 - a0 * n2
         D[:, 0, j] = n2
@@ -111,7 +112,7 @@ def butterworth_hpf(f_c) -> tuple[np.ndarray, np.ndarray, tuple]:
     Returns ``(a1, a0, (n2, n1, n0))`` for :func:`second_order_block`.
     """
     w = 2 * np.pi * np.asarray(f_c, float)
-    return SQRT2 * w, w ** 2, (np.ones_like(w), np.zeros_like(w), np.zeros_like(w))
+    return SQRT2 * w, w ** 2, (np.ones(w.shape), np.zeros(w.shape), np.zeros(w.shape))
 
 
 def complementary_lpf(f_c) -> tuple[np.ndarray, np.ndarray, tuple]:
@@ -127,11 +128,18 @@ def s_times_lpf(f_c) -> tuple[np.ndarray, np.ndarray, tuple]:
 
 
 def _P(values) -> int:
-    return max(np.size(v) for v in values.values())
+    return population_size(values)
+
+
+def _vector(x, P) -> np.ndarray:
+    """``x`` as a float array ``(P,)``: itself where it is one already, else broadcast (read-only)."""
+    if isinstance(x, np.ndarray) and x.shape == (P,) and x.dtype == np.float64:
+        return x
+    return np.broadcast_to(np.asarray(x, float), (P,))
 
 
 def _arr(values, key, P) -> np.ndarray:
-    return np.broadcast_to(np.asarray(values[key], float), (P,)).copy()
+    return _vector(values[key], P).copy()
 
 
 def _wire(blocks, gains: dict, inputs, P) -> SSBatch:

@@ -39,10 +39,11 @@ class SSBatch:
 
     def __post_init__(self):
         P, n, m, p = self.A.shape[0], self.A.shape[1], self.B.shape[2], self.C.shape[1]
-        shapes = {"A": (P, n, n), "B": (P, n, m), "C": (P, p, n), "D": (P, p, m)}
-        for key, shape in shapes.items():
-            if getattr(self, key).shape != shape:
-                raise ValueError(f"SSBatch: {key} has shape {getattr(self, key).shape}, expected {shape}")
+        if (self.A.shape, self.B.shape, self.C.shape, self.D.shape) != ((P, n, n), (P, n, m), (P, p, n), (P, p, m)):
+            shapes = {"A": (P, n, n), "B": (P, n, m), "C": (P, p, n), "D": (P, p, m)}
+            for key, shape in shapes.items():
+                if getattr(self, key).shape != shape:
+                    raise ValueError(f"SSBatch: {key} has shape {getattr(self, key).shape}, expected {shape}")
         for key, count in (("states", n), ("inputs", m), ("outputs", p)):
             names = getattr(self, key)
             if len(names) != count or len(set(names)) != count:
@@ -298,8 +299,36 @@ def _pattern(shape, flat) -> _Pattern:
 def _leaf(M: np.ndarray):
     """``(values (rows, nnz), pattern)`` of a batched array, non-zero in any design (NaN counts as non-zero)."""
     flat = M.reshape(M.shape[0], -1)
+    if flat.dtype == np.float64:
+        values, nz = _nonzero_columns(np.ascontiguousarray(flat))
+        return values, _pattern(M.shape[1:], nz)
     nz = flat.any(axis=0).nonzero()[0]          # NaN is true, -0.0 false, as for ``!= 0``
     return flat[:, nz], _pattern(M.shape[1:], nz)
+
+
+@njit(cache=True, nogil=True)
+def _nonzero_columns(flat):
+    """The columns of ``flat`` (rows, k) that are non-zero in any row, and their indices: ``x != 0`` (NaN
+    true, -0.0 false), as ``flat.any(axis=0)``; compiled, as a leaf costs some ten NumPy calls otherwise."""
+    rows, k = flat.shape
+    keep = np.zeros(k, dtype=np.bool_)
+    for r in range(rows):                       # row by row along the contiguous axis
+        for j in range(k):
+            keep[j] |= flat[r, j] != 0.0
+    count = 0
+    for j in range(k):
+        count += keep[j]
+    nz = np.empty(count, dtype=np.int64)
+    values = np.empty((rows, count))
+    c = 0
+    for j in range(k):
+        if keep[j]:
+            nz[c] = j
+            c += 1
+    for r in range(rows):
+        for c in range(count):
+            values[r, c] = flat[r, nz[c]]
+    return values, nz
 
 
 def _const(M: np.ndarray):
@@ -526,7 +555,7 @@ def _connect_sparse(blocks, connections, inputs, outputs) -> SSBatch | None:
     for i, ((v, _), k) in enumerate(zip(leaves, many)):
         if not k:
             consts[leaf_off[i]:leaf_off[i] + v.shape[1]] = v[0]
-    dense = [np.zeros((P, int(np.prod(pat.shape)))) for _, pat in outs]
+    dense = [np.zeros((P, pat.shape[0] * pat.shape[1])) for _, pat in outs]
     _run_tape(leaf_p, pos_p, consts, t1, t2, seg, slots,
               dense[0], outs[0][1].flat, outs[0][0], dense[1], outs[1][1].flat, outs[1][0],
               dense[2], outs[2][1].flat, outs[2][0], dense[3], outs[3][1].flat, outs[3][0])

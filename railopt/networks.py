@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from typing import Mapping
 
 import numpy as np
+from numba import njit
 
 from .linear import SSBatch
 
@@ -190,32 +191,77 @@ def parse_network(text: str):
 # ---------------------------------------------------------------------------
 # batched polynomial arithmetic (ascending coefficients, batch axis first)
 # ---------------------------------------------------------------------------
+# Compiled, as a network's admittance takes some twenty of each per build and NumPy's fixed cost per
+# call dominates at these sizes; each runs the same IEEE operations in the same order as the NumPy
+# expressions in its docstring (one specialisation: any 2-D float layout; a batch of one row broadcasts).
+_F2 = "float64[:, :]"
+
+
+@njit(f"{_F2}({_F2}, {_F2})", cache=True, nogil=True)
 def _pmul(a, b):
+    """Product of two polynomials: ``out[:, i:i + nb] += a[:, i:i + 1] * b`` for ascending ``i``, from zero."""
+    na, nb = a.shape[1], b.shape[1]
     P = max(a.shape[0], b.shape[0])
-    out = np.zeros((P, a.shape[1] + b.shape[1] - 1))
-    for i in range(a.shape[1]):
-        out[:, i:i + b.shape[1]] += a[:, i:i + 1] * b
+    out = np.zeros((P, na + nb - 1))
+    for p in range(P):
+        pa, pb = min(p, a.shape[0] - 1), min(p, b.shape[0] - 1)
+        for i in range(na):
+            for j in range(nb):
+                out[p, i + j] += a[pa, i] * b[pb, j]
     return out
 
 
+@njit(f"{_F2}({_F2}, {_F2})", cache=True, nogil=True)
 def _padd(a, b):
-    n = max(a.shape[1], b.shape[1])
+    """Sum of two polynomials: ``out[:, :na] += a`` then ``out[:, :nb] += b``, from zero."""
     P = max(a.shape[0], b.shape[0])
-    out = np.zeros((P, n))
-    out[:, :a.shape[1]] += a
-    out[:, :b.shape[1]] += b
+    out = np.zeros((P, max(a.shape[1], b.shape[1])))
+    for p in range(P):
+        pa, pb = min(p, a.shape[0] - 1), min(p, b.shape[0] - 1)
+        for i in range(a.shape[1]):
+            out[p, i] += a[pa, i]
+        for i in range(b.shape[1]):
+            out[p, i] += b[pb, i]
     return out
+
+
+@njit(f"boolean[:]({_F2})", cache=True, nogil=True)
+def _zero_columns(a):
+    """Coefficients zero in every design: ``~a.any(axis=0)`` (NaN counts as non-zero, -0.0 as zero)."""
+    zero = np.ones(a.shape[1], dtype=np.bool_)
+    for p in range(a.shape[0]):
+        for i in range(a.shape[1]):
+            if a[p, i] != 0.0:
+                zero[i] = False
+    return zero
+
+
+@njit(f"float64({_F2})", cache=True, nogil=True)
+def _abs_max(a):
+    """``np.abs(a).max(initial=0.0)``: the largest magnitude, NaN if any coefficient is NaN."""
+    big = 0.0
+    for p in range(a.shape[0]):
+        for i in range(a.shape[1]):
+            x = abs(a[p, i])
+            if x != x:
+                return x
+            if x > big:
+                big = x
+    return big
 
 
 def _trim(num, den):
-    """Cancel common factors s (both constant terms zero for every design)."""
-    while num.shape[1] > 1 and den.shape[1] > 1 and not np.any(num[:, 0]) and not np.any(den[:, 0]):
-        num, den = num[:, 1:], den[:, 1:]
-    while num.shape[1] > 1 and not np.any(num[:, -1]):
-        num = num[:, :-1]
-    while den.shape[1] > 1 and not np.any(den[:, -1]):
-        den = den[:, :-1]
-    return num, den
+    """Cancel common factors s (both constant terms zero for every design), then drop leading
+    coefficients that are zero for every design."""
+    zn, zd = _zero_columns(num), _zero_columns(den)
+    lo, n_hi, d_hi = 0, num.shape[1], den.shape[1]
+    while n_hi - lo > 1 and d_hi - lo > 1 and zn[lo] and zd[lo]:
+        lo += 1
+    while n_hi - lo > 1 and zn[n_hi - 1]:
+        n_hi -= 1
+    while d_hi - lo > 1 and zd[d_hi - 1]:
+        d_hi -= 1
+    return num[:, lo:n_hi], den[:, lo:d_hi]
 
 
 def _element_value(name: str, values: Mapping[str, np.ndarray]) -> np.ndarray:
@@ -226,12 +272,17 @@ def _element_value(name: str, values: Mapping[str, np.ndarray]) -> np.ndarray:
 
 
 def _element_poly(kind: str, v: np.ndarray):
-    one, zero = np.ones_like(v), np.zeros_like(v)
+    """``(num, den)`` of one element's admittance: ``k / s``, ``c`` or ``b s``; ``v`` is ``(P, 1)``."""
+    one = np.ones((v.shape[0], 1))
     if kind == "spring":
-        return v, np.hstack([zero, one])
+        s = np.zeros((v.shape[0], 2))
+        s[:, 1] = 1.0
+        return v, s
     if kind == "damper":
         return v, one
-    return np.hstack([zero, v]), one
+    bs = np.zeros((v.shape[0], 2))
+    bs[:, 1:] = v
+    return bs, one
 
 
 def _merged_values(tree, values):
@@ -287,7 +338,7 @@ def _merge_equal(polys: list, parallel: bool) -> list:
 def _rescale(num, den):
     """Divide numerator and denominator by the same power of two once their coefficients grow large
     (the admittance is unchanged; long networks stay within floating range)."""
-    big = max(np.abs(num).max(initial=0.0), np.abs(den).max(initial=0.0))
+    big = max(_abs_max(num), _abs_max(den))
     if big > 1e100 or (0 < big < 1e-100):
         e = np.floor(np.log2(np.maximum(np.abs(num).max(axis=1), np.abs(den).max(axis=1))))
         e = np.where(np.isfinite(e), e, 0.0)

@@ -15,6 +15,7 @@ from typing import Mapping
 
 import numpy as np
 
+from . import population_size
 from .controllers import ACTUATORS, STRATEGIES
 from .linear import SSBatch, connect, rename, static_gain
 from .networks import LAYOUTS, Parallel, decompose, parse_network
@@ -69,7 +70,7 @@ def secondary_network(config: Config):
 
 
 def _population(values: Mapping[str, np.ndarray]) -> int:
-    return max(np.size(v) for v in values.values())
+    return population_size(values)
 
 
 def as_arrays(values: Mapping[str, float | np.ndarray], P: int | None = None) -> dict[str, np.ndarray]:

@@ -89,3 +89,21 @@ def test_population_connect_equals_the_dense_formulas_design_by_design():
         for got, want in zip((ours.A[d], ours.B[d], ours.C[d], ours.D[d]), ref):
             np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
     assert np.isnan(ours.A[5]).any() and np.isfinite(ours.A[np.arange(P) != 5]).all()
+
+
+@pytest.mark.parametrize("M", [np.array([[[0.0, -0.0, 1.0], [np.nan, 0.0, 0.0]], [[0.0, 0.0, 0.0], [0.0, 0.0, -2.0]]]),
+                               np.zeros((3, 2, 2)), np.ones((1, 1, 4)), np.zeros((2, 0, 3)),
+                               np.random.default_rng(5).standard_normal((4, 6, 6))[:, ::2, 1:]])
+def test_leaf_values_are_the_columns_nonzero_in_any_design(M):
+    from railopt.linear import _leaf
+    flat = M.reshape(M.shape[0], -1)
+    nz = np.flatnonzero(flat.any(axis=0))         # NaN counts as non-zero, -0.0 as zero
+    values, pattern = _leaf(M)
+    np.testing.assert_array_equal(pattern.flat, nz)
+    assert pattern.shape == M.shape[1:]
+    np.testing.assert_array_equal(values, flat[:, nz])
+    assert values.shape == (M.shape[0], nz.size)
+    M32 = M.astype(np.float32)                    # another dtype takes the NumPy route, with the same answer
+    iv, ip = _leaf(M32)
+    np.testing.assert_array_equal(ip.flat, np.flatnonzero(M32.reshape(M.shape[0], -1).any(axis=0)))
+    np.testing.assert_array_equal(iv, M32.reshape(M.shape[0], -1)[:, ip.flat])

@@ -261,3 +261,53 @@ def test_non_positive_real_rationals_are_rejected():
     # control: the same with a positive damper is PR
     v["c1"] = np.array([3e4])
     assert is_positive_real(*admittance_poly(parse_network("k1 - c1 - b1"), v))[0]
+
+
+# -- the compiled polynomial helpers against the NumPy expressions they stand for -------------------------------------
+
+def _poly_cases():
+    rng = np.random.default_rng(41)
+    wide = lambda P, n: rng.standard_normal((P, n)) * 10.0 ** rng.integers(-8, 8, (P, n))
+    specials = np.array([[0.0, -0.0, np.nan, np.inf], [-np.inf, 0.0, 1e-300, -1e300]])
+    cases = [(wide(5, 3), wide(5, 2)), (wide(1, 4), wide(6, 3)), (wide(6, 1), wide(1, 1)), (specials, specials[::-1]),
+             (wide(4, 6)[:, 1:4], wide(4, 5)[:, ::2])]                    # views with strides of their own
+    z = wide(3, 4)
+    z[:, 0] = 0.0
+    z[1, 3] = -0.0
+    cases.append((z, z[:, :2]))
+    return cases
+
+
+@pytest.mark.parametrize("a, b", _poly_cases())
+def test_compiled_polynomial_arithmetic_is_the_numpy_expression_bit_for_bit(a, b):
+    from railopt import networks as nw
+    P = max(a.shape[0], b.shape[0])
+    with np.errstate(all="ignore"):
+        prod = np.zeros((P, a.shape[1] + b.shape[1] - 1))
+        for i in range(a.shape[1]):
+            prod[:, i:i + b.shape[1]] += a[:, i:i + 1] * b
+        total = np.zeros((P, max(a.shape[1], b.shape[1])))
+        total[:, :a.shape[1]] += a
+        total[:, :b.shape[1]] += b
+    for got, want in ((nw._pmul(a, b), prod), (nw._padd(a, b), total)):
+        assert got.shape == want.shape
+        np.testing.assert_array_equal(np.isnan(got), np.isnan(want))
+        num = ~np.isnan(want)                       # every number to the bit, -0.0 included (a NaN's sign is not)
+        np.testing.assert_array_equal(got[num].view(np.int64), want[num].view(np.int64))
+    for x in (a, b):
+        np.testing.assert_array_equal(nw._zero_columns(x), ~x.any(axis=0))
+        big, ref = nw._abs_max(x), np.abs(x).max(initial=0.0)
+        assert (np.isnan(big) and np.isnan(ref)) or big == ref
+
+
+def test_trim_cancels_common_powers_of_s_and_drops_zero_leading_coefficients():
+    from railopt.networks import _trim
+    num = np.array([[0.0, 2.0, 3.0, 0.0], [0.0, 1.0, -0.0, 0.0]])
+    den = np.array([[0.0, 0.0, 5.0], [0.0, 1.0, 0.0]])
+    n, d = _trim(num, den)          # one common s, then the last num column is zero in both designs
+    np.testing.assert_array_equal(n, num[:, 1:3])
+    np.testing.assert_array_equal(d, den[:, 1:3])
+    n, d = _trim(np.array([[0.0, np.nan]]), np.array([[0.0, 1.0]]))        # NaN is not zero: nothing dropped
+    assert n.shape == (1, 1) and np.isnan(n[0, 0]) and d.tolist() == [[1.0]]
+    n, d = _trim(np.zeros((2, 3)), np.zeros((2, 2)))                        # at least one coefficient is kept
+    assert n.shape == (2, 1) and d.shape == (2, 1)
