@@ -296,9 +296,14 @@ def _pattern(shape, flat) -> _Pattern:
     return pat
 
 
+_NO_ENTRIES = np.zeros(0, dtype=np.int64)
+
+
 def _leaf(M: np.ndarray):
     """``(values (rows, nnz), pattern)`` of a batched array, non-zero in any design (NaN counts as non-zero)."""
     flat = M.reshape(M.shape[0], -1)
+    if flat.shape[1] == 0:                      # an empty matrix (a block without states, inputs or outputs)
+        return flat, _pattern(M.shape[1:], _NO_ENTRIES)
     if flat.dtype == np.float64:
         values, nz = _nonzero_columns(np.ascontiguousarray(flat))
         return values, _pattern(M.shape[1:], nz)

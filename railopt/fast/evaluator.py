@@ -81,9 +81,19 @@ keep_freed_memory()     # the per-call arrays reused from the heap, not faulted 
 last_run: dict = {}
 
 
+_OUTPUT_ROWS: dict = {}
+
+
 def _rows(sys: SSBatch, outputs: list[str]) -> np.ndarray:
-    """Output rows on ``[x; v]``: ``[C, D]`` of the named outputs, ``(P, p, n + 4)`` (inputs ``vw1..vw4``)."""
-    idx = np.asarray(sys.output_index(outputs), dtype=np.int64)
+    """Output rows on ``[x; v]``: ``[C, D]`` of the named outputs, ``(P, p, n + 4)`` (inputs ``vw1..vw4``).
+
+    The row numbers are found once per set of output names (the same every generation)."""
+    key = (sys.outputs, tuple(outputs))
+    idx = _OUTPUT_ROWS.get(key)
+    if idx is None:
+        if len(_OUTPUT_ROWS) > 256:
+            _OUTPUT_ROWS.clear()
+        idx = _OUTPUT_ROWS[key] = np.asarray(sys.output_index(outputs), dtype=np.int64)
     return kernels.gather_rows(np.ascontiguousarray(sys.C, dtype=float), np.ascontiguousarray(sys.D, dtype=float),
                                idx)
 
@@ -309,13 +319,16 @@ def fast_stats(sys: SSBatch, track: Track, tau: np.ndarray, stochastic_outputs: 
         idx = np.flatnonzero(mask)
         if idx.size == 0:
             continue
-        sub = (lambda M: M) if idx.size == P else (lambda M: np.ascontiguousarray(M[idx]))   # no copy of all
+        whole = idx.size == P
+        sub = (lambda M: M) if whole else (lambda M: np.ascontiguousarray(M[idx]))   # no copy of all
         Ys, infos, pk = _run(sub(A), sub(B), sub(Cs), sub(Cg), basis, track, tau, dt, acc, ksteps, integral,
                              threads)
+        pk[infos != kernels.OK] = np.nan
+        if whole:                   # one route for every design: its arrays are the answer
+            Y, info, peaks_u = Ys, infos, pk
+            continue
         Y[idx] = Ys
         info[idx] = infos
-        good = infos == kernels.OK
-        pk[~good] = np.nan
         peaks_u[idx] = pk
     peaks = np.zeros((P, len(gradient_outputs)))
     for o, u in enumerate(where):
