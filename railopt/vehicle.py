@@ -88,6 +88,10 @@ def _geometry(l_v, l_b):
     return Tp, Ts
 
 
+_UNIT = np.eye(12, dtype=bool)          # state unit vectors (the z_D rows of Fk)
+_MINUS_EYE4 = -np.eye(4)                 # the track velocities in e_p' = T_p q' - v_w
+
+
 def side_view(p: dict, k0, c0, b0) -> SSBatch:
     """Mechanical side-view block (Eq. 3.39–3.53 in track-relative coordinates).
 
@@ -113,12 +117,15 @@ def side_view(p: dict, k0, c0, b0) -> SSBatch:
         M[:, i, i] = p[key]
     TsT = np.swapaxes(Ts, 1, 2)
     TpT = np.swapaxes(Tp, 1, 2)
-    M = M + b0[:, None, None] * (TsT @ Ts)
+    TsTs = TsT @ Ts
+    M = M + b0[:, None, None] * TsTs
     Minv = np.linalg.inv(M)
+    nMinv = -Minv
     kp, cp = np.asarray(p["k_p"], float)[:, None, None], np.asarray(p["c_p"], float)[:, None, None]
-    Kp = -Minv @ TpT * kp                    # on e_p
-    Ks = -Minv @ TsT * k0[:, None, None]     # on z_D
-    Cq = -Minv @ (cp * (TpT @ Tp) + c0[:, None, None] * (TsT @ Ts))
+    nMTp, nMTs = nMinv @ TpT, nMinv @ TsT    # -M^-1 T_p^T, -M^-1 T_s^T (each used twice)
+    Kp = nMTp * kp                           # on e_p
+    Ks = nMTs * k0[:, None, None]            # on z_D
+    Cq = nMinv @ (cp * (TpT @ Tp) + c0[:, None, None] * TsTs)
     n = 12
     A = np.zeros((P, n, n))
     A[:, 0:4, 6:12] = Tp
@@ -127,9 +134,9 @@ def side_view(p: dict, k0, c0, b0) -> SSBatch:
     A[:, 6:12, 4:6] = Ks
     A[:, 6:12, 6:12] = Cq
     B = np.zeros((P, n, 6))
-    B[:, 0:4, 0:4] = -np.eye(4)
+    B[:, 0:4, 0:4] = _MINUS_EYE4
     B[:, 6:12, 0:4] = Minv @ TpT * cp
-    B[:, 6:12, 4:6] = -Minv @ TsT
+    B[:, 6:12, 4:6] = nMTs
     # outputs (rows of SIDE_VIEW_OUTPUTS, by name, written in place)
     qdd_A, qdd_B = A[:, 6:12, :], B[:, 6:12, :]
     C = np.zeros((P, len(SIDE_VIEW_OUTPUTS), n))
@@ -143,7 +150,7 @@ def side_view(p: dict, k0, c0, b0) -> SSBatch:
         C[:, R[f"zDdot{i + 1}"]] = A[:, 4 + i]
         C[:, R[f"zDddot{i + 1}"]] = np.einsum("pk,pkn->pn", Ts[:, i], qdd_A)
         D[:, R[f"zDddot{i + 1}"]] = np.einsum("pk,pkm->pm", Ts[:, i], qdd_B)
-        C[:, R[f"Fk{i + 1}"]] = k0[:, None] * (np.arange(n) == 4 + i) + c0[:, None] * A[:, 4 + i]  # k0 z_D + c0 z_D'
+        C[:, R[f"Fk{i + 1}"]] = k0[:, None] * _UNIT[4 + i] + c0[:, None] * A[:, 4 + i]  # k0 z_D + c0 z_D'
     for j in range(4):
         C[:, R[f"ep{j + 1}"], j] = 1.0
         C[:, R[f"epdot{j + 1}"]] = A[:, j]
