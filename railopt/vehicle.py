@@ -122,7 +122,7 @@ def side_view(p: dict, k0, c0, b0) -> SSBatch:
     Minv = np.linalg.inv(M)
     nMinv = -Minv
     kp, cp = np.asarray(p["k_p"], float)[:, None, None], np.asarray(p["c_p"], float)[:, None, None]
-    nMTp, nMTs = nMinv @ TpT, nMinv @ TsT    # -M^-1 T_p^T, -M^-1 T_s^T (each used twice)
+    nMTp, nMTs = nMinv @ TpT, nMinv @ TsT    # -M^-1 T_p^T, -M^-1 T_s^T (the latter also in B)
     Kp = nMTp * kp                           # on e_p
     Ks = nMTs * k0[:, None, None]            # on z_D
     Cq = nMinv @ (cp * (TpT @ Tp) + c0[:, None, None] * TsTs)
