@@ -89,6 +89,14 @@ def _geometry(l_v, l_b):
 
 
 _UNIT = np.eye(12, dtype=bool)          # state unit vectors (the z_D rows of Fk)
+#: the values the mass matrix and the primary terms of side_view depend on (with b0)
+_MASS_KEYS = ("m_v", "I_vy", "m_b", "I_by", "l_v", "l_b", "k_p", "c_p")
+
+
+def _shared(x) -> bool:
+    """The same value for every design (NaN is never shared)."""
+    x = np.asarray(x)
+    return bool((x == x.reshape(-1)[0]).all())
 _MINUS_EYE4 = -np.eye(4)                 # the track velocities in e_p' = T_p q' - v_w
 
 
@@ -112,20 +120,22 @@ def side_view(p: dict, k0, c0, b0) -> SSBatch:
     P = np.asarray(p["m_v"]).shape[0]
     l_v, l_b = np.asarray(p["l_v"], float), np.asarray(p["l_b"], float)
     Tp, Ts = _geometry(l_v, l_b)
-    M = np.zeros((P, 6, 6))
+    # the mass matrix and what follows from it once, where it is the same for every design
+    one = slice(0, 1) if P > 1 and all(_shared(x) for x in (b0, *(p[k] for k in _MASS_KEYS))) else slice(None)
+    Tp1, Ts1 = Tp[one], Ts[one]
+    M = np.zeros((Tp1.shape[0], 6, 6))
     for i, key in enumerate(("m_v", "I_vy", "m_b", "I_by", "m_b", "I_by")):
-        M[:, i, i] = p[key]
-    TsT = np.swapaxes(Ts, 1, 2)
-    TpT = np.swapaxes(Tp, 1, 2)
-    TsTs = TsT @ Ts
-    M = M + b0[:, None, None] * TsTs
+        M[:, i, i] = np.asarray(p[key])[one]
+    TsT, TpT = np.swapaxes(Ts1, 1, 2), np.swapaxes(Tp1, 1, 2)
+    TsTs = TsT @ Ts1
+    M = M + b0[one, None, None] * TsTs
     Minv = np.linalg.inv(M)
     nMinv = -Minv
-    kp, cp = np.asarray(p["k_p"], float)[:, None, None], np.asarray(p["c_p"], float)[:, None, None]
+    kp, cp = (np.asarray(p[k], float)[one, None, None] for k in ("k_p", "c_p"))
     nMTp, nMTs = nMinv @ TpT, nMinv @ TsT    # -M^-1 T_p^T, -M^-1 T_s^T (the latter also in B)
     Kp = nMTp * kp                           # on e_p
     Ks = nMTs * k0[:, None, None]            # on z_D
-    Cq = nMinv @ (cp * (TpT @ Tp) + c0[:, None, None] * TsTs)
+    Cq = nMinv @ (cp * (TpT @ Tp1) + c0[:, None, None] * TsTs)
     n = 12
     A = np.zeros((P, n, n))
     A[:, 0:4, 6:12] = Tp

@@ -304,3 +304,23 @@ def test_parallel_inerter_indices_equal_damped_stiff_bush_network():
     r = evaluate({**VEHICLE, "b1": b1, "k9": 1e10}, Config(layout="custom", network="k9 - b1")).iloc[0]
     for col in ["sigmaD1_mm", "sigmaD2_mm", "peakD1_mm", "peakD2_mm", "Ps_W"]:
         assert r[col] == pytest.approx(ref[col], rel=1e-3), col
+
+
+@pytest.mark.parametrize("shared", [True, False])
+def test_side_view_of_a_population_is_that_of_each_design_alone(shared):
+    """Bit for bit, whether the mass matrix is formed once for the population (the same vehicle and direct
+    inertance in every design) or design by design (vehicle values that differ)."""
+    from railopt.vehicle import VEHICLE_KEYS, side_view
+    rng = np.random.default_rng(8)
+    P = 5
+    p = {k: np.full(P, float(VEHICLE[k])) for k in VEHICLE_KEYS if k in VEHICLE}
+    if not shared:
+        for k in ("m_v", "l_v", "c_p"):
+            p[k] = p[k] * (1 + 0.2 * rng.random(P))
+    k0, c0 = 1e5 * (1 + rng.random(P)), 1e4 * (1 + rng.random(P))
+    b0 = np.full(P, 250.0) if shared else 250.0 * rng.random(P)
+    whole = side_view(p, k0, c0, b0)
+    for d in range(P):
+        alone = side_view({k: v[d:d + 1] for k, v in p.items()}, k0[d:d + 1], c0[d:d + 1], b0[d:d + 1])
+        for X, Y in zip((whole.A, whole.B, whole.C, whole.D), (alone.A, alone.B, alone.C, alone.D)):
+            np.testing.assert_array_equal(X[d].view(np.int64), Y[0].view(np.int64))
