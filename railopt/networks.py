@@ -193,12 +193,21 @@ def parse_network(text: str):
 # ---------------------------------------------------------------------------
 # Compiled, as a network's admittance takes some twenty of each per build and NumPy's fixed cost per
 # call dominates at these sizes; each runs the same IEEE operations in the same order as the NumPy
-# expressions in its docstring (one specialisation: any 2-D float layout; a batch of one row broadcasts).
-_F2 = "float64[:, :]"
-
-
-@njit(f"{_F2}({_F2}, {_F2})", cache=True, nogil=True)
+# expressions in its docstring (a batch of one row broadcasts).  Compiled on first use, not at import
+# (a command that builds no system does not load numba's compiler), for C-ordered arrays only (one
+# specialisation each for the float arrays of a build, which make install's warm-up puts in the cache).
 def _pmul(a, b):
+    """Product of two polynomials (:func:`_pmul_c`)."""
+    return _pmul_c(np.ascontiguousarray(a), np.ascontiguousarray(b))
+
+
+def _padd(a, b):
+    """Sum of two polynomials (:func:`_padd_c`)."""
+    return _padd_c(np.ascontiguousarray(a), np.ascontiguousarray(b))
+
+
+@njit(cache=True, nogil=True)
+def _pmul_c(a, b):
     """Product of two polynomials: ``out[:, i:i + nb] += a[:, i:i + 1] * b`` for ascending ``i``, from zero."""
     na, nb = a.shape[1], b.shape[1]
     P = max(a.shape[0], b.shape[0])
@@ -211,8 +220,8 @@ def _pmul(a, b):
     return out
 
 
-@njit(f"{_F2}({_F2}, {_F2})", cache=True, nogil=True)
-def _padd(a, b):
+@njit(cache=True, nogil=True)
+def _padd_c(a, b):
     """Sum of two polynomials: ``out[:, :na] += a`` then ``out[:, :nb] += b``, from zero."""
     P = max(a.shape[0], b.shape[0])
     out = np.zeros((P, max(a.shape[1], b.shape[1])))
@@ -225,8 +234,8 @@ def _padd(a, b):
     return out
 
 
-@njit(f"boolean[:]({_F2})", cache=True, nogil=True)
-def _zero_columns(a):
+@njit(cache=True, nogil=True)
+def _zero_columns_c(a):
     """Coefficients zero in every design: ``~a.any(axis=0)`` (NaN counts as non-zero, -0.0 as zero)."""
     zero = np.ones(a.shape[1], dtype=np.bool_)
     for p in range(a.shape[0]):
@@ -236,8 +245,8 @@ def _zero_columns(a):
     return zero
 
 
-@njit(f"float64({_F2})", cache=True, nogil=True)
-def _abs_max(a):
+@njit(cache=True, nogil=True)
+def _abs_max_c(a):
     """``np.abs(a).max(initial=0.0)``: the largest magnitude, NaN if any coefficient is NaN."""
     big = 0.0
     for p in range(a.shape[0]):
@@ -248,6 +257,16 @@ def _abs_max(a):
             if x > big:
                 big = x
     return big
+
+
+def _zero_columns(a) -> np.ndarray:
+    """Coefficients zero in every design (:func:`_zero_columns_c`)."""
+    return _zero_columns_c(np.ascontiguousarray(a))
+
+
+def _abs_max(a) -> float:
+    """The largest coefficient magnitude, NaN if any is NaN (:func:`_abs_max_c`)."""
+    return _abs_max_c(np.ascontiguousarray(a))
 
 
 def _trim(num, den):
