@@ -127,10 +127,6 @@ def s_times_lpf(f_c) -> tuple[np.ndarray, np.ndarray, tuple]:
     return SQRT2 * w, w ** 2, (SQRT2 * w, w ** 2, np.zeros_like(w))
 
 
-def _P(values) -> int:
-    return population_size(values)
-
-
 def _vector(x, P) -> np.ndarray:
     """``x`` as a float array ``(P,)``: itself where it is one already, else broadcast (read-only)."""
     if isinstance(x, np.ndarray) and x.shape == (P,) and x.dtype == np.float64:
@@ -161,7 +157,7 @@ def skyhook_block(values, plant=None, track=None) -> SSBatch:
     On a track of constant velocity it leaves the steady deflection offset of
     Eq. 5.3, ``z_D,i = K_l V_track / k_static``, the reason for the high-pass.
     """
-    P = _P(values)
+    P = population_size(values)
     K = _arr(values, "K_l", P)
     D = np.zeros((P, 2, 2))
     D[:, 0, 0] = D[:, 1, 1] = -K
@@ -175,7 +171,7 @@ def local_skyhook_block(values, plant=None, track=None, extra_inputs: bool = Fal
     outputs ``vel_L, vel_T``.  With ``extra_inputs`` the block also takes
     ``Fnl1, Fnl2`` added to the commanded forces (the adaptive-stiffness term).
     """
-    P = _P(values)
+    P = population_size(values)
     a1, a0, num = butterworth_hpf(_arr(values, "f_c", P))
     K = _arr(values, "K_l", P)
     h1 = second_order_block(a1, a0, [num], ["vel_L"], "hpL", "ctl_hpL")
@@ -207,7 +203,7 @@ def local_cf_block(values, plant=None, track=None) -> SSBatch:
     The deflection path ``s G_LPF(s)`` is proper (a measured deflection, no
     differentiator) and shares the filter states with the velocity path.
     """
-    P = _P(values)
+    P = population_size(values)
     f_c = _arr(values, "f_c", P)
     K = _arr(values, "K_l", P)
     a1, a0, hp = butterworth_hpf(f_c)
@@ -233,7 +229,7 @@ def modal_skyhook_block(values, plant=None, track=None) -> SSBatch:
     label "l_v^2 K_rho").  With K_b = K_rho = K_l and equal filters the law
     is exactly the local HPF skyhook of Eq. 5.4–5.5 (tested).
     """
-    P = _P(values)
+    P = population_size(values)
     l_v = _arr(values, "l_v", P)
     Kb, Kr = _arr(values, "K_b", P), _arr(values, "K_rho", P)
     a1, a0, num = butterworth_hpf(_arr(values, "f_cb", P))

@@ -33,7 +33,7 @@ from typing import Mapping
 import numpy as np
 import pandas as pd
 
-from . import spectra
+from . import population_size, spectra
 
 __all__ = ["Envelope", "LOAD_SCALED", "scale_load", "evaluate_envelope", "parse_scenarios", "parse_spectrum",
            "AGGREGATES"]
@@ -67,7 +67,7 @@ def evaluate_envelope(values: Mapping[str, np.ndarray], config, env: Envelope, e
     (:func:`railopt.evaluator.evaluate`).  Returns the aggregated table (one row per
     design; ``per_scenario``: also the list of ``(speed, load name, table)``).
     """
-    P = max([np.size(v) for v in values.values()] or [1])
+    P = population_size(values) if values else 1
     full = {k: np.broadcast_to(np.asarray(v, float), (P,)) for k, v in values.items()}
     tables, labels = [], []
     for V in env.speeds:

@@ -51,7 +51,7 @@ from typing import Mapping
 import numpy as np
 import pandas as pd
 
-from . import env_off
+from . import env_off, population_size
 from .analysis import gradient, ride, stochastic
 from .analysis.indices import (COVARIANCE_PAIRS, GRADIENT_OUTPUTS, STOCHASTIC_OUTPUTS, indices_from_stats,
                                sampling_errors)
@@ -277,7 +277,7 @@ def evaluate(values: Mapping[str, np.ndarray], config: Config, method: str = "co
     threads.
     """
     t0 = time.perf_counter()
-    P = max([np.size(v) for v in values.values()] or [1])
+    P = population_size(values) if values else 1
     from .fast.evaluator import THREADS, pool
     if (STRATEGIES[config.strategy].linear and method in ("covariance", "fast") and _fast_enabled()
             and THREADS > 1 and P >= max(SPLIT, 2)):

@@ -69,13 +69,9 @@ def secondary_network(config: Config):
     return tree
 
 
-def _population(values: Mapping[str, np.ndarray]) -> int:
-    return population_size(values)
-
-
 def as_arrays(values: Mapping[str, float | np.ndarray], P: int | None = None) -> dict[str, np.ndarray]:
     """Broadcast every value to an array ``(P,)`` of its own (a 2-D value is kept as it is)."""
-    P = P or _population(values)
+    P = P or population_size(values)
     out = {}
     for k, v in values.items():
         if isinstance(v, float):
@@ -106,7 +102,7 @@ def _is_arrays(values: Mapping[str, np.ndarray]) -> bool:
 def build_plant(values: Mapping[str, np.ndarray], config: Config) -> tuple[SSBatch, np.ndarray]:
     """Vehicle with its passive secondary: inputs ``vw1..4, Fu1, Fu2``."""
     values = values if _is_arrays(values) else as_arrays(values)
-    P = _population(values)
+    P = population_size(values)
     dec = decompose(secondary_network(config), values, P, prefix="sec")
     veh = side_view(values, dec.k0, dec.c0, dec.b0)
     blocks = [veh]

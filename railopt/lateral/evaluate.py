@@ -26,6 +26,7 @@ from typing import Mapping
 import numpy as np
 import pandas as pd
 
+from .. import population_size
 from ..analysis.stochastic import is_stable
 from ..vocabulary import LATERAL_COLUMNS, LATERAL_OBJECTIVES
 from .config import LateralConfig
@@ -49,7 +50,7 @@ def _pair_max(a: np.ndarray, name: str, ix: dict) -> np.ndarray:
 
 def lateral_indices(values: Mapping[str, np.ndarray], config: LateralConfig) -> pd.DataFrame:
     """Index table (one row per design) for flat values ``(P,)`` and a configuration."""
-    P = max(np.size(v) for v in values.values())
+    P = population_size(values)
     values = {k: np.broadcast_to(np.asarray(v, float), (P,)).copy() for k, v in values.items()}
     V = config.track.V
     zeta = least_damping(values, config, config.speeds.grid)

@@ -14,6 +14,7 @@ from typing import Mapping
 
 import numpy as np
 
+from .. import population_size
 from .config import LateralConfig
 from .model import COORDS, build_lateral
 
@@ -35,13 +36,9 @@ def _tile(values: Mapping[str, np.ndarray], P: int, nV: int) -> dict[str, np.nda
     return {k: np.repeat(np.broadcast_to(np.asarray(v, float), (P,)), nV) for k, v in values.items()}
 
 
-def _population(values: Mapping[str, np.ndarray]) -> int:
-    return max(np.size(v) for v in values.values())
-
-
 def least_damping(values: Mapping[str, np.ndarray], config: LateralConfig, speeds: np.ndarray) -> np.ndarray:
     """Least damping ratio of all modes at each speed, shape ``(P, nV)``; NaN-free (-1 if not realisable)."""
-    P, speeds = _population(values), np.atleast_1d(np.asarray(speeds, float))
+    P, speeds = population_size(values), np.atleast_1d(np.asarray(speeds, float))
     m = build_lateral(_tile(values, P, speeds.size), np.tile(speeds, P), config.layout, config.network,
                       config.strategy)
     z = np.full(P * speeds.size, -1.0)
@@ -93,7 +90,7 @@ def _shares(vec: np.ndarray, states: tuple[str, ...], inertia: dict[str, float])
 
 def modes_at(values: Mapping[str, np.ndarray], config: LateralConfig, V: float, k: int = 0) -> list[dict]:
     """Oscillatory modes of design ``k`` at speed ``V``: frequency (Hz), damping ratio, energy shares."""
-    vals = {key: np.atleast_1d(np.broadcast_to(np.asarray(v, float), (_population(values),)))[k:k + 1]
+    vals = {key: np.atleast_1d(np.broadcast_to(np.asarray(v, float), (population_size(values),)))[k:k + 1]
             for key, v in values.items()}
     m = build_lateral(vals, np.array([V]), config.layout, config.network, config.strategy)
     lam, vec = np.linalg.eig(m.sys.A[0])
@@ -153,7 +150,7 @@ def kinematic_mode(values: Mapping[str, np.ndarray], config: LateralConfig, spee
     """Kinematic mode of design ``k`` at each speed: frequency (Hz) and damping ratio, with the least
     damping ratio of all modes and the body group holding most energy of the least-damped mode."""
     speeds = np.atleast_1d(np.asarray(speeds, float))
-    P = _population(values)
+    P = population_size(values)
     one = {key: np.broadcast_to(np.asarray(v, float), (P,))[k:k + 1] for key, v in values.items()}
     tiled = _tile(one, 1, speeds.size)
     m = build_lateral(tiled, speeds, config.layout, config.network, config.strategy)

@@ -33,6 +33,7 @@ from typing import Mapping
 
 import numpy as np
 
+from .. import population_size
 from ..linear import SSBatch, connect, rename, static_gain
 from ..networks import Element, Parallel, Series, decompose, parse_network
 from ..vehicle import AIRSPRINGS
@@ -217,7 +218,7 @@ def build_quarter(values: Mapping[str, np.ndarray], tree=None) -> tuple[SSBatch,
     for the dissipated power of Eq. 4.3); ``ok`` marks realisable designs.
     """
     tree = tree if tree is not None else secondary_tree()
-    P = max(np.size(v) for v in values.values())
+    P = population_size(values)
     dec = decompose(tree, values, P, prefix="qsec")
     mech = quarter_block(values["m_qv"], values["m_b"], 2 * np.asarray(values["k_p"]), 2 * np.asarray(values["c_p"]),
                          dec.k0, dec.c0, dec.b0)
