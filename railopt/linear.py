@@ -39,11 +39,12 @@ class SSBatch:
 
     def __post_init__(self):
         P, n, m, p = self.A.shape[0], self.A.shape[1], self.B.shape[2], self.C.shape[1]
-        if (self.A.shape, self.B.shape, self.C.shape, self.D.shape) != ((P, n, n), (P, n, m), (P, p, n), (P, p, m)):
-            shapes = {"A": (P, n, n), "B": (P, n, m), "C": (P, p, n), "D": (P, p, m)}
-            for key, shape in shapes.items():
-                if getattr(self, key).shape != shape:
-                    raise ValueError(f"SSBatch: {key} has shape {getattr(self, key).shape}, expected {shape}")
+        shapes = (self.A.shape, self.B.shape, self.C.shape, self.D.shape)
+        expected = ((P, n, n), (P, n, m), (P, p, n), (P, p, m))
+        if shapes != expected:
+            for key, shape, want in zip("ABCD", shapes, expected):
+                if shape != want:
+                    raise ValueError(f"SSBatch: {key} has shape {shape}, expected {want}")
         for key, count in (("states", n), ("inputs", m), ("outputs", p)):
             names = getattr(self, key)
             if len(names) != count or len(set(names)) != count:
@@ -312,14 +313,22 @@ def _leaf(M: np.ndarray):
 
 
 @njit(cache=True, nogil=True)
-def _nonzero_columns(flat):
-    """The columns of ``flat`` (rows, k) that are non-zero in any row, and their indices: ``x != 0`` (NaN
-    true, -0.0 false), as ``flat.any(axis=0)``; compiled, as a leaf costs some ten NumPy calls otherwise."""
-    rows, k = flat.shape
-    keep = np.zeros(k, dtype=np.bool_)
-    for r in range(rows):                       # row by row along the contiguous axis
-        for j in range(k):
+def nonzero_column_mask(flat):
+    """Columns of a C-ordered ``flat`` (rows, k) non-zero in any row: ``flat.any(axis=0)`` (``x != 0``:
+    NaN true, -0.0 false), compiled (also the zero coefficients of :func:`railopt.networks._trim`)."""
+    keep = np.zeros(flat.shape[1], dtype=np.bool_)
+    for r in range(flat.shape[0]):              # row by row along the contiguous axis
+        for j in range(flat.shape[1]):
             keep[j] |= flat[r, j] != 0.0
+    return keep
+
+
+@njit(cache=True, nogil=True)
+def _nonzero_columns(flat):
+    """The columns of ``flat`` (rows, k) that are non-zero in any row (:func:`nonzero_column_mask`), gathered,
+    and their indices; compiled, as a leaf costs some ten NumPy calls otherwise."""
+    rows, k = flat.shape
+    keep = nonzero_column_mask(flat)
     count = 0
     for j in range(k):
         count += keep[j]

@@ -31,7 +31,7 @@ from typing import Mapping
 import numpy as np
 from numba import njit
 
-from .linear import SSBatch
+from .linear import SSBatch, nonzero_column_mask
 
 __all__ = [
     "Element", "Series", "Parallel", "parse_network", "admittance_poly", "admittance",
@@ -235,17 +235,6 @@ def _padd_c(a, b):
 
 
 @njit(cache=True, nogil=True)
-def _zero_columns_c(a):
-    """Coefficients zero in every design: ``~a.any(axis=0)`` (NaN counts as non-zero, -0.0 as zero)."""
-    zero = np.ones(a.shape[1], dtype=np.bool_)
-    for p in range(a.shape[0]):
-        for i in range(a.shape[1]):
-            if a[p, i] != 0.0:
-                zero[i] = False
-    return zero
-
-
-@njit(cache=True, nogil=True)
 def _abs_max_c(a):
     """``np.abs(a).max(initial=0.0)``: the largest magnitude, NaN if any coefficient is NaN."""
     big = 0.0
@@ -259,11 +248,6 @@ def _abs_max_c(a):
     return big
 
 
-def _zero_columns(a) -> np.ndarray:
-    """Coefficients zero in every design (:func:`_zero_columns_c`)."""
-    return _zero_columns_c(np.ascontiguousarray(a))
-
-
 def _abs_max(a) -> float:
     """The largest coefficient magnitude, NaN if any is NaN (:func:`_abs_max_c`)."""
     return _abs_max_c(np.ascontiguousarray(a))
@@ -272,13 +256,13 @@ def _abs_max(a) -> float:
 def _trim(num, den):
     """Cancel common factors s (both constant terms zero for every design), then drop leading
     coefficients that are zero for every design."""
-    zn, zd = _zero_columns(num), _zero_columns(den)
+    nn, nd = nonzero_column_mask(np.ascontiguousarray(num)), nonzero_column_mask(np.ascontiguousarray(den))
     lo, n_hi, d_hi = 0, num.shape[1], den.shape[1]
-    while n_hi - lo > 1 and d_hi - lo > 1 and zn[lo] and zd[lo]:
+    while n_hi - lo > 1 and d_hi - lo > 1 and not nn[lo] and not nd[lo]:
         lo += 1
-    while n_hi - lo > 1 and zn[n_hi - 1]:
+    while n_hi - lo > 1 and not nn[n_hi - 1]:
         n_hi -= 1
-    while d_hi - lo > 1 and zd[d_hi - 1]:
+    while d_hi - lo > 1 and not nd[d_hi - 1]:
         d_hi -= 1
     return num[:, lo:n_hi], den[:, lo:d_hi]
 

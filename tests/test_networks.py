@@ -281,6 +281,7 @@ def _poly_cases():
 @pytest.mark.parametrize("a, b", _poly_cases())
 def test_compiled_polynomial_arithmetic_is_the_numpy_expression_bit_for_bit(a, b):
     from railopt import networks as nw
+    from railopt.linear import nonzero_column_mask
     P = max(a.shape[0], b.shape[0])
     with np.errstate(all="ignore"):
         prod = np.zeros((P, a.shape[1] + b.shape[1] - 1))
@@ -295,7 +296,7 @@ def test_compiled_polynomial_arithmetic_is_the_numpy_expression_bit_for_bit(a, b
         num = ~np.isnan(want)                       # every number to the bit, -0.0 included (a NaN's sign is not)
         np.testing.assert_array_equal(got[num].view(np.int64), want[num].view(np.int64))
     for x in (a, b):
-        np.testing.assert_array_equal(nw._zero_columns(x), ~x.any(axis=0))
+        np.testing.assert_array_equal(nonzero_column_mask(np.ascontiguousarray(x)), x.any(axis=0))
         big, ref = nw._abs_max(x), np.abs(x).max(initial=0.0)
         assert (np.isnan(big) and np.isnan(ref)) or big == ref
 
