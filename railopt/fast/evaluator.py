@@ -298,9 +298,6 @@ def fast_stats(sys: SSBatch, track: Track, tau: np.ndarray, stochastic_outputs: 
     Cg = np.ascontiguousarray(Cg_all[:, keep])
     A = np.ascontiguousarray(sys.A, dtype=float)
     B = np.ascontiguousarray(sys.B, dtype=float)
-    Y = np.full((P, len(stochastic_outputs), len(stochastic_outputs)), np.inf)
-    peaks_u = np.full((P, keep.size), np.nan)
-    info = np.full(P, kernels.SKIPPED, dtype=np.int64)
     routes = []
     mirror, sym = _mirror(sys) if decouple else (None, None)
     if mirror is not None:
@@ -315,6 +312,10 @@ def fast_stats(sys: SSBatch, track: Track, tau: np.ndarray, stochastic_outputs: 
                     full=int(rest.sum()), n=n,
                     halves=(routes[0][1].eidx.shape[0], routes[0][1].oidx.shape[0]) if mirror is not None else (n, 0),
                     gradient_rows=int(keep.size))
+    if not (P and any(mask.all() for mask, _ in routes)):     # else one route's arrays are the answer
+        Y = np.full((P, len(stochastic_outputs), len(stochastic_outputs)), np.inf)
+        peaks_u = np.full((P, keep.size), np.nan)
+        info = np.full(P, kernels.SKIPPED, dtype=np.int64)
     for mask, basis in routes:
         idx = np.flatnonzero(mask)
         if idx.size == 0:
@@ -324,7 +325,7 @@ def fast_stats(sys: SSBatch, track: Track, tau: np.ndarray, stochastic_outputs: 
         Ys, infos, pk = _run(sub(A), sub(B), sub(Cs), sub(Cg), basis, track, tau, dt, acc, ksteps, integral,
                              threads)
         pk[infos != kernels.OK] = np.nan
-        if whole:                   # one route for every design: its arrays are the answer
+        if whole:
             Y, info, peaks_u = Ys, infos, pk
             continue
         Y[idx] = Ys
