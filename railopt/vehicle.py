@@ -89,6 +89,7 @@ def _geometry(l_v, l_b):
 
 
 _UNIT = np.eye(12, dtype=bool)          # state unit vectors (the z_D rows of Fk)
+_MINUS_EYE4 = -np.eye(4)                 # the track velocities in e_p' = T_p q' - v_w
 #: the values the mass matrix and the primary terms of side_view depend on (with b0)
 _MASS_KEYS = ("m_v", "I_vy", "m_b", "I_by", "l_v", "l_b", "k_p", "c_p")
 
@@ -97,7 +98,6 @@ def _shared(x) -> bool:
     """The same value for every design (NaN is never shared)."""
     x = np.asarray(x)
     return bool((x == x.reshape(-1)[0]).all())
-_MINUS_EYE4 = -np.eye(4)                 # the track velocities in e_p' = T_p q' - v_w
 
 
 def side_view(p: dict, k0, c0, b0) -> SSBatch:
