@@ -20,8 +20,11 @@ Internally SI; the table columns carry the edge units (%g, cm, kN, W).
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pandas as pd
+from numba import njit
 
 from ..vocabulary import G, INDEX_COLUMNS, SE_COLUMNS
 
@@ -68,48 +71,73 @@ def indices_from_stats(Y: np.ndarray, peak: np.ndarray, c_p: np.ndarray, ok: np.
     ----------
     Matamoros-Sanchez (2013), Sections 3.7.3-3.7.4; ``docs/INDICES.md``.
     """
-    ix, gx = _IX, _GX
-    diag = np.diagonal(Y, axis1=1, axis2=2)
-    var = lambda a: diag[:, ix[a]]
-    cov = lambda a, b: Y[:, ix[a], ix[b]]
-    with np.errstate(invalid="ignore"):
-        sd = np.sqrt(np.maximum(diag, 0.0))         # every output's sigma in one call
-    sig = {a: sd[:, ix[a]] for a in STOCHASTIC_OUTPUTS}
-    out = {}
-    for pos in "LMT":
-        out[f"J1{pos}_pct_g"] = 100 * sig[f"acc_{pos}"] / G
-    out["J1sup_pct_g"] = np.maximum.reduce([out["J1L_pct_g"], out["J1M_pct_g"], out["J1T_pct_g"]])
-    D = [peak[:, gx[f"zD{i}"]] + 3 * sig[f"zD{i}"] for i in (1, 2)]
-    out["J2_cm"] = 100 * np.maximum(*D)
-    Fc = [peak[:, gx[f"Fc{i}"]] + 3 * sig[f"Fc{i}"] for i in (1, 2)]
-    Fa = [peak[:, gx[f"Fa{i}"]] + 3 * sig[f"Fa{i}"] for i in (1, 2)]
-    out["J3c_kN"] = np.maximum(*Fc) / 1e3
-    out["J3ac_kN"] = np.maximum(*Fa) / 1e3
-    out["J3_kN"] = out["J3c_kN"]
-    for i in (1, 2):                 # per-actuator terms of the max (J3 = max_i; smooth in the parameters)
-        out[f"J3c{i}_kN"] = Fc[i - 1] / 1e3
-        out[f"J3ac{i}_kN"] = Fa[i - 1] / 1e3
-    with np.errstate(invalid="ignore"):          # unstable rows (inf) are replaced by NaN below
-        out["J4_W"] = cov("Fa1", "zDdot1") + cov("Fa2", "zDdot2")
-        out["Ps_W"] = cov("Fs1", "zDdot1") + cov("Fs2", "zDdot2")
-        out["Pp_W"] = c_p * sum(var(f"epdot{j}") for j in range(1, 5))
-    for i in (1, 2):
-        out[f"sigmaD{i}_mm"] = 1e3 * sig[f"zD{i}"]
-        out[f"peakD{i}_mm"] = 1e3 * peak[:, gx[f"zD{i}"]]
-    ok = np.asarray(ok, bool)
+    Y, peak, ok = (np.ascontiguousarray(a, dtype=t) for a, t in ((Y, float), (peak, float), (ok, np.bool_)))
+    c_p = np.ascontiguousarray(np.broadcast_to(np.asarray(c_p, dtype=float), ok.shape))
     M = np.empty((ok.shape[0], len(_FLOAT_COLUMNS)))
-    for j, c in enumerate(INDEX_COLUMNS[:-1]):    # column by column (np.column_stack: 10 times slower here)
-        M[:, j] = out[c]
-    M[~ok] = np.nan
+    _index_rows(Y, peak, c_p, ok, _IY, _IG, _COL, M)
     df = pd.DataFrame(M, columns=_FLOAT_COLUMNS)
     df.insert(len(_FLOAT_COLUMNS), "stable", ok.copy())
     return df
 
 
+@njit(cache=True, nogil=True)
+def _max(a, b):
+    """``np.maximum(a, b)``: NaN if either is NaN (the first one), ``a`` on a tie."""
+    return a if (a >= b or a != a) else b
+
+
+@njit(cache=True, nogil=True)
+def _index_rows(Y, peak, c_p, ok, iy, ig, col, M):
+    """The formulas of :func:`indices_from_stats` (its Notes), design by design, into ``M[d, col[k]]``;
+    NaN in every column of a design that is not ``ok``.
+
+    ``iy``: positions in ``Y`` of acc_L, acc_M, acc_T, zD1, zD2, Fc1, Fc2, Fa1,
+    Fa2, zDdot1, zDdot2, Fs1, Fs2, epdot1..4 (:data:`_IY`); ``ig``: positions in
+    ``peak`` of zD1, zD2, Fc1, Fc2, Fa1, Fa2 (:data:`_IG`); ``col``: the column
+    of each result, in the order of :data:`_FORMULAS`.  Compiled: the NumPy
+    expressions cost some sixty calls per population.
+    """
+    nan = np.nan
+    s = np.empty(9)                                    # sigma = sqrt(max(var, 0)) of the first nine
+    for d in range(Y.shape[0]):
+        if not ok[d]:
+            for k in range(col.shape[0]):
+                M[d, col[k]] = nan
+            continue
+        for k in range(9):
+            v = Y[d, iy[k], iy[k]]
+            s[k] = math.sqrt(_max(v, 0.0))
+        j1 = (100 * s[0] / G, 100 * s[1] / G, 100 * s[2] / G)          # Eq. 3.100
+        D1, D2 = peak[d, ig[0]] + 3 * s[3], peak[d, ig[1]] + 3 * s[4]    # Eq. 3.104
+        Fc1, Fc2 = peak[d, ig[2]] + 3 * s[5], peak[d, ig[3]] + 3 * s[6]  # Eq. 3.107
+        Fa1, Fa2 = peak[d, ig[4]] + 3 * s[7], peak[d, ig[5]] + 3 * s[8]
+        pp = 0.0 + Y[d, iy[13], iy[13]]                # E[e'_p1^2] + ... + E[e'_p4^2]
+        for k in range(14, 17):
+            pp = pp + Y[d, iy[k], iy[k]]
+        r = (j1[0], j1[1], j1[2], _max(_max(j1[0], j1[1]), j1[2]),
+             100 * _max(D1, D2),
+             _max(Fc1, Fc2) / 1e3, _max(Fc1, Fc2) / 1e3, _max(Fa1, Fa2) / 1e3,
+             Y[d, iy[7], iy[9]] + Y[d, iy[8], iy[10]],   # J4 = E[F_a1 z'_D1] + E[F_a2 z'_D2]   (Eq. 3.114)
+             Y[d, iy[11], iy[9]] + Y[d, iy[12], iy[10]],  # P_s = E[F_s1 z'_D1] + E[F_s2 z'_D2]
+             c_p[d] * pp,
+             1e3 * s[3], 1e3 * s[4], 1e3 * peak[d, ig[0]], 1e3 * peak[d, ig[1]],
+             Fc1 / 1e3, Fc2 / 1e3, Fa1 / 1e3, Fa2 / 1e3)
+        for k in range(col.shape[0]):
+            M[d, col[k]] = r[k]
+
+
 _IX = {name: i for i, name in enumerate(STOCHASTIC_OUTPUTS)}
 _GX = {name: i for i, name in enumerate(GRADIENT_OUTPUTS)}
+#: the results of :func:`_index_rows`, in the order it writes them (J3 is J3c)
+_FORMULAS = ["J1L_pct_g", "J1M_pct_g", "J1T_pct_g", "J1sup_pct_g", "J2_cm", "J3_kN", "J3c_kN", "J3ac_kN", "J4_W",
+             "Ps_W", "Pp_W", "sigmaD1_mm", "sigmaD2_mm", "peakD1_mm", "peakD2_mm", "J3c1_kN", "J3c2_kN", "J3ac1_kN",
+             "J3ac2_kN"]
+_IY = np.array([_IX[n] for n in ("acc_L", "acc_M", "acc_T", "zD1", "zD2", "Fc1", "Fc2", "Fa1", "Fa2", "zDdot1",
+                                 "zDdot2", "Fs1", "Fs2", "epdot1", "epdot2", "epdot3", "epdot4")], dtype=np.int64)
+_IG = np.array([_GX[n] for n in ("zD1", "zD2", "Fc1", "Fc2", "Fa1", "Fa2")], dtype=np.int64)
 #: the float columns as one prebuilt Index (pandas 3 takes 90 us to turn the list into one, every call)
 _FLOAT_COLUMNS = pd.Index(INDEX_COLUMNS[:-1])
+_COL = np.array([INDEX_COLUMNS.index(c) for c in _FORMULAS], dtype=np.int64)
 
 
 def sampling_errors(df: pd.DataFrame, Y: np.ndarray, batches: np.ndarray, ok: np.ndarray) -> pd.DataFrame:

@@ -2,7 +2,7 @@
 
 ``python -m railopt.fast.warmup`` evaluates a few designs of two small
 synthetic batches (one with the bounce/pitch mirror, one without) through
-:func:`railopt.fast.evaluator.fast_stats`, and runs the NSGA-II operator kernels
+:func:`railopt.fast.evaluator.fast_stats` and the index formulas, and runs the NSGA-II operator kernels
 (:mod:`railopt.fast.genetic` with the NSGA-II glue's argument types), so that every compiled
 specialisation a study uses is compiled once and cached next to the modules;
 a later ``railopt run`` then only loads them.  Prints the time taken.
@@ -20,6 +20,7 @@ def warm_up() -> float:
     t0 = time.perf_counter()
     import numpy as np
 
+    from ..analysis.indices import indices_from_stats
     from ..study import parse_study
     from ..system import build
     from ..vehicle import delays
@@ -33,6 +34,7 @@ def warm_up() -> float:
     outputs = ["acc_L", "zD1", "zD2", "zDdot1", "Fc1", "Fa1"]
     for decouple in (True, False):                  # bounce/pitch basis and identity basis
         fast_stats(cl.sys, study.config.track, tau, outputs, ["zD1", "Fc1"], decouple=decouple, threads=1)
+    indices_from_stats(np.zeros((2, 17, 17)), np.zeros((2, 6)), values["c_p"], np.ones(2, dtype=bool))
     _genetic_kernels()
     return time.perf_counter() - t0
 
