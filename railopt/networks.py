@@ -416,57 +416,118 @@ def decompose(tree, values: Mapping[str, np.ndarray], P: int | None = None, pref
     num, den = admittance_poly(tree, values)
     if P is None:
         P = max(num.shape[0], den.shape[0])
-    num = np.broadcast_to(num, (P, num.shape[1])).copy()
-    den = np.broadcast_to(den, (P, den.shape[1])).copy()
-    k0 = np.zeros(P)
-    # pole at s = 0 (static stiffness)
-    if den.shape[1] > 1 and not np.any(den[:, 0]):
-        d1 = den[:, 1:]
-        if not np.all(d1[:, 0] != 0):
-            raise NetworkError(f"network {tree}: admittance has a double pole at s = 0 (not a mechanical network)")
-        k0 = num[:, 0] / d1[:, 0]
-        rem = _padd(num, -k0[:, None] * d1)
-        num, den = rem[:, 1:] if rem.shape[1] > 1 else np.zeros((P, 1)), d1
-    # polynomial part (direct damper and inerter)
-    N = den.shape[1] - 1
-    lead = den[:, -1]
-    ok = np.abs(lead) > 1e-300
-    safe = np.where(ok, lead, 1.0)
-    den = den / safe[:, None]
-    num = num / safe[:, None]
-    c0 = np.zeros(P)
-    b0 = np.zeros(P)
-    if num.shape[1] - 1 > N + 1:
+    status, k0, c0, b0, A, B, C, ok = _split_realise(np.ascontiguousarray(num, dtype=float),
+                                                     np.ascontiguousarray(den, dtype=float), P)
+    if status == _DOUBLE_POLE:
+        raise NetworkError(f"network {tree}: admittance has a double pole at s = 0 (not a mechanical network)")
+    if status == _GROWS:
         raise NetworkError(f"network {tree}: admittance grows faster than b s (not a mechanical network)")
-    if num.shape[1] - 1 == N + 1:
-        b0 = num[:, -1].copy()
-        num = _padd(num, -_pmul(b0[:, None], np.hstack([np.zeros((P, 1)), den])))[:, :-1]
-    if num.shape[1] - 1 == N:
-        c0 = num[:, -1].copy()
-        num = _padd(num, -c0[:, None] * den)[:, :N] if N > 0 else np.zeros((P, 1))
-    r = np.zeros((P, N))
-    r[:, :min(N, num.shape[1])] = num[:, :N]
-    # controllable canonical form in sigma = s / w0, then rescaled (better conditioned)
-    if N == 0:
-        res = SSBatch(np.zeros((P, 0, 0)), np.zeros((P, 0, 1)), np.zeros((P, 1, 0)), np.zeros((P, 1, 1)),
-                      (), ("v",), ("F",))
-    else:
-        d0 = np.abs(den[:, 0])
-        w0 = np.where(d0 > 0, d0 ** (1.0 / N), 1.0)
-        w0 = np.where(np.isfinite(w0) & (w0 > 0), w0, 1.0)
-        powers = w0[:, None] ** (np.arange(N + 1) - N)[None, :]
-        dt = den * powers
-        rt = r * powers[:, :N]
-        A = np.zeros((P, N, N))
-        A[:, np.arange(N - 1), np.arange(1, N)] = 1.0
-        A[:, -1, :] = -dt[:, :N]
-        A *= w0[:, None, None]
-        B = np.zeros((P, N, 1))
-        B[:, -1, 0] = 1.0
-        C = (rt * w0[:, None])[:, None, :]
-        res = SSBatch(A, B, C, np.zeros((P, 1, 1)), tuple(f"{prefix}_x{i}" for i in range(N)), ("v",), ("F",))
-    ok &= res.finite()
+    N = A.shape[1]
+    res = SSBatch(A, B, C, np.zeros((P, 1, 1)), tuple(f"{prefix}_x{i}" for i in range(N)), ("v",), ("F",))
     return Decomposed(k0, c0, b0, res, ok)
+
+
+_DOUBLE_POLE, _GROWS = 1, 2
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _split_realise(num_in, den_in, P):
+    """``(status, k0, c0, b0, A, B, C, ok)`` of ``Y = num / den`` for ``P`` designs (a batch of one row
+    broadcasts): the split (*) and ``Y_r`` in controllable canonical form in ``sigma = s / w0``, rescaled
+    (better conditioned); ``status`` :data:`_DOUBLE_POLE` or :data:`_GROWS` where ``Y`` is not a
+    mechanical admittance; ``ok`` False where the leading coefficient vanishes or the realisation is not
+    finite.  The same IEEE operations, in the same order, as the NumPy steps::
+
+        k0 = num[:, 0] / d1[:, 0]; rem = padd(num, -k0 * d1)        (den[:, 0] zero for every design)
+        den, num = den / lead, num / lead                            (lead = den[:, -1], 1 where tiny)
+        b0 = num[:, -1]; num = padd(num, -pmul(b0, s den))[:, :-1]   (degree N + 1)
+        c0 = num[:, -1]; num = padd(num, -c0 * den)[:, :N]           (degree N)
+        w0 = |den[:, 0]| ** (1 / N); A[-1] = -w0 * den * w0 ** (k - N); C = w0 * r * w0 ** (k - N)
+    """
+    kn, kd = num_in.shape[1], den_in.shape[1]
+    num = np.empty((P, kn))
+    den = np.empty((P, kd))
+    for p in range(P):
+        pn, pd = min(p, num_in.shape[0] - 1), min(p, den_in.shape[0] - 1)
+        num[p] = num_in[pn]
+        den[p] = den_in[pd]
+    k0, c0, b0 = np.zeros(P), np.zeros(P), np.zeros(P)
+    ok = np.ones(P, dtype=np.bool_)
+    none = np.zeros((P, 0, 0)), np.zeros((P, 0, 1)), np.zeros((P, 1, 0))
+    pole = kd > 1                                   # a pole at s = 0 (static stiffness) in every design
+    for p in range(P):
+        if den[p, 0] != 0.0:
+            pole = False
+    if pole:
+        for p in range(P):
+            if not den[p, 1] != 0.0:
+                return _DOUBLE_POLE, k0, c0, b0, none[0], none[1], none[2], ok
+        d1 = den[:, 1:].copy()
+        for p in range(P):
+            k0[p] = num[p, 0] / d1[p, 0]
+        rem = _padd_c(num, -k0.reshape(P, 1) * d1)
+        num = rem[:, 1:].copy() if rem.shape[1] > 1 else np.zeros((P, 1))
+        den = d1
+    N = den.shape[1] - 1
+    for p in range(P):                              # monic denominator
+        lead = den[p, N]
+        ok[p] = abs(lead) > 1e-300
+        safe = lead if ok[p] else 1.0
+        for i in range(N + 1):
+            den[p, i] = den[p, i] / safe
+        for i in range(num.shape[1]):
+            num[p, i] = num[p, i] / safe
+    if num.shape[1] - 1 > N + 1:
+        return _GROWS, k0, c0, b0, none[0], none[1], none[2], ok
+    if num.shape[1] - 1 == N + 1:                   # direct inerter
+        b0 = num[:, N + 1].copy()
+        sden = np.zeros((P, N + 2))
+        sden[:, 1:] = den
+        num = _padd_c(num, -_pmul_c(b0.reshape(P, 1), sden))[:, :N + 1].copy()
+    if num.shape[1] - 1 == N:                       # direct damper
+        c0 = num[:, N].copy()
+        num = _padd_c(num, -c0.reshape(P, 1) * den)[:, :N].copy() if N > 0 else np.zeros((P, 1))
+    if N == 0:
+        return 0, k0, c0, b0, none[0], none[1], none[2], ok
+    A = np.zeros((P, N, N))
+    B = np.zeros((P, N, 1))
+    C = np.zeros((P, 1, N))
+    m = min(N, num.shape[1])
+    for p in range(P):
+        d0 = abs(den[p, 0])
+        w0 = _root(d0, N) if d0 > 0 else 1.0
+        if not (np.isfinite(w0) and w0 > 0):
+            w0 = 1.0
+        for i in range(N - 1):
+            A[p, i, i + 1] = w0                     # 1.0 * w0
+        for i in range(N):
+            pw = _power(w0, i - N)
+            A[p, N - 1, i] = -(den[p, i] * pw) * w0
+            C[p, 0, i] = ((num[p, i] if i < m else 0.0) * pw) * w0
+        B[p, N - 1, 0] = 1.0
+        for i in range(N):                          # a realisation with a non-finite entry is not one
+            if not np.isfinite(C[p, 0, i]):
+                ok[p] = False
+            for j in range(N):
+                if not np.isfinite(A[p, i, j]):
+                    ok[p] = False
+    return 0, k0, c0, b0, A, B, C, ok
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _power(x, e):
+    """``x ** e`` for an integer ``e`` as NumPy's ``float ** int`` array power takes it (``pow``)."""
+    return x ** float(e)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _root(x, N):
+    """``x ** (1.0 / N)`` as NumPy takes an array to a scalar power (the exponents 1 and 1/2 exactly)."""
+    if N == 1:
+        return x
+    if N == 2:
+        return np.sqrt(x)
+    return x ** (1.0 / N)
 
 
 # ---------------------------------------------------------------------------

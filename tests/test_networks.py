@@ -312,3 +312,24 @@ def test_trim_cancels_common_powers_of_s_and_drops_zero_leading_coefficients():
     assert n.shape == (1, 1) and np.isnan(n[0, 0]) and d.tolist() == [[1.0]]
     n, d = _trim(np.zeros((2, 3)), np.zeros((2, 2)))                        # at least one coefficient is kept
     assert n.shape == (2, 1) and d.shape == (2, 1)
+
+
+def test_decompose_refuses_an_admittance_that_is_not_mechanical(monkeypatch):
+    """A double pole at s = 0, or a numerator two degrees above the denominator, is named, not realised."""
+    import railopt.networks as nw
+    tree = parse_network("k1 | c1")
+    for num, den, words in (([[1.0]], [[0.0, 0.0, 1.0]], "double pole"),        # 1 / s^2
+                            ([[0.0, 0.0, 0.0, 1.0]], [[1.0, 1.0]], "grows faster")):  # s^3 / (1 + s)
+        monkeypatch.setattr(nw, "admittance_poly", lambda t, v, n=num, d=den: (np.array(n), np.array(d)))
+        with pytest.raises(NetworkError, match=words):
+            nw.decompose(tree, {}, 2)
+
+
+def test_decompose_marks_a_vanishing_leading_coefficient_or_a_non_finite_realisation_not_ok(monkeypatch):
+    import railopt.networks as nw
+    num = np.array([[1.0, 2.0], [1.0, 2.0], [1.0, np.inf]])
+    den = np.array([[1.0, 3.0, 1.0], [1.0, 3.0, 1e-301], [1.0, 3.0, 1.0]])   # s^2 + 3 s + 1, and a tiny lead
+    monkeypatch.setattr(nw, "admittance_poly", lambda t, v: (num, den))
+    dec = nw.decompose(parse_network("k1 | c1"), {}, 3)
+    assert dec.ok.tolist() == [True, False, False]
+    assert dec.residual.A.shape == (3, 2, 2) and np.isfinite(dec.residual.A[0]).all()
