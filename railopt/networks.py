@@ -196,16 +196,6 @@ def parse_network(text: str):
 # expressions in its docstring (a batch of one row broadcasts).  Compiled on first use, not at import
 # (a command that builds no system does not load numba's compiler), for C-ordered arrays only (one
 # specialisation each for the float arrays of a build, which make install's warm-up puts in the cache).
-def _pmul(a, b):
-    """Product of two polynomials (:func:`_pmul_c`)."""
-    return _pmul_c(np.ascontiguousarray(a), np.ascontiguousarray(b))
-
-
-def _padd(a, b):
-    """Sum of two polynomials (:func:`_padd_c`)."""
-    return _padd_c(np.ascontiguousarray(a), np.ascontiguousarray(b))
-
-
 @njit(cache=True, nogil=True)
 def _pmul_c(a, b):
     """Product of two polynomials: ``out[:, i:i + nb] += a[:, i:i + 1] * b`` for ascending ``i``, from zero."""
@@ -248,15 +238,11 @@ def _abs_max_c(a):
     return big
 
 
-def _abs_max(a) -> float:
-    """The largest coefficient magnitude, NaN if any is NaN (:func:`_abs_max_c`)."""
-    return _abs_max_c(np.ascontiguousarray(a))
-
-
+@njit(cache=True, nogil=True)
 def _trim(num, den):
     """Cancel common factors s (both constant terms zero for every design), then drop leading
-    coefficients that are zero for every design."""
-    nn, nd = nonzero_column_mask(np.ascontiguousarray(num)), nonzero_column_mask(np.ascontiguousarray(den))
+    coefficients that are zero for every design (:func:`railopt.linear.nonzero_column_mask`)."""
+    nn, nd = nonzero_column_mask(num), nonzero_column_mask(den)
     lo, n_hi, d_hi = 0, num.shape[1], den.shape[1]
     while n_hi - lo > 1 and d_hi - lo > 1 and not nn[lo] and not nd[lo]:
         lo += 1
@@ -264,90 +250,117 @@ def _trim(num, den):
         n_hi -= 1
     while d_hi - lo > 1 and not nd[d_hi - 1]:
         d_hi -= 1
-    return num[:, lo:n_hi], den[:, lo:d_hi]
+    return num[:, lo:n_hi].copy(), den[:, lo:d_hi].copy()
 
 
-def _element_value(name: str, values: Mapping[str, np.ndarray]) -> np.ndarray:
-    try:
-        return np.atleast_1d(np.asarray(values[name], dtype=float))[:, None]
-    except KeyError:
-        raise NetworkError(f"no value for network element {name!r}") from None
-
-
-def _element_poly(kind: str, v: np.ndarray):
-    """``(num, den)`` of one element's admittance: ``k / s``, ``c`` or ``b s``; ``v`` is ``(P, 1)``."""
-    one = np.ones((v.shape[0], 1))
-    if kind == "spring":
-        s = np.zeros((v.shape[0], 2))
-        s[:, 1] = 1.0
-        return v, s
-    if kind == "damper":
-        return v, one
-    bs = np.zeros((v.shape[0], 2))
-    bs[:, 1:] = v
-    return bs, one
-
-
-def _merged_values(tree, values):
-    """The parts of a series/parallel node, with same-kind elements merged into one equivalent element.
-
-    Parallel admittances add (k/s, c, b s: values add); in series the
-    impedances add (s/k, 1/c, 1/(b s): reciprocals add), so merging is exact
-    and keeps the polynomial degree at the network's true order.
-    """
-    groups: dict[str, list[np.ndarray]] = {}
-    for p in tree.parts:
-        if isinstance(p, Element):
-            groups.setdefault(p.kind, []).append(_element_value(p.name, values))
-    parts, placed = [], set()
-    for p in tree.parts:              # original order; a merged group sits where its first element was
-        if not isinstance(p, Element):
-            parts.append(("tree", p))
-            continue
-        if p.kind in placed:
-            continue
-        placed.add(p.kind)
-        vals = groups[p.kind]
-        if len(vals) == 1:
-            v = vals[0]
-        elif isinstance(tree, Parallel):
-            v = sum(vals[1:], vals[0])
-        else:
-            with np.errstate(divide="ignore"):
-                inv = sum((1.0 / x for x in vals[1:]), 1.0 / vals[0])
-                v = np.where(np.isfinite(inv) & (inv > 0), 1.0 / np.where(inv > 0, inv, 1.0), 0.0)
-        parts.append(("elem", p.kind, v))
-    return parts
-
-
-def _merge_equal(polys: list, parallel: bool) -> list:
-    """Equal sub-network admittances of one group combined exactly: ``m`` equal ``Y`` in parallel give
-    ``m Y``, in series ``Y / m`` (so identical blocks add no uncontrollable, undamped internal modes)."""
-    out: list[list] = []
-    for num, den in polys:
-        for entry in out:
-            n0, d0 = entry[0]
-            if n0.shape == num.shape and d0.shape == den.shape and np.array_equal(n0, num) \
-                    and np.array_equal(d0, den):
-                entry[1] += 1
-                break
-        else:
-            out.append([(num, den), 1])
-    if all(m == 1 for _, m in out):
-        return polys
-    return [((num * m, den) if parallel else (num, den * m)) for (num, den), m in out]
-
-
+@njit(cache=True, nogil=True, error_model="numpy")
 def _rescale(num, den):
     """Divide numerator and denominator by the same power of two once their coefficients grow large
-    (the admittance is unchanged; long networks stay within floating range)."""
-    big = max(_abs_max(num), _abs_max(den))
-    if big > 1e100 or (0 < big < 1e-100):
-        e = np.floor(np.log2(np.maximum(np.abs(num).max(axis=1), np.abs(den).max(axis=1))))
-        e = np.where(np.isfinite(e), e, 0.0)
-        scale = np.exp2(-e)[:, None]
-        num, den = num * scale, den * scale
-    return num, den
+    (the admittance is unchanged; long networks stay within floating range)::
+
+        e = floor(log2(maximum(|num|.max(axis=1), |den|.max(axis=1))))   (0 where not finite)
+        num, den = num * 2**-e, den * 2**-e
+    """
+    a, b = _abs_max_c(num), _abs_max_c(den)
+    big = b if b > a else a                         # Python's max(a, b)
+    if not (big > 1e100 or (0 < big < 1e-100)):
+        return num, den
+    R = max(num.shape[0], den.shape[0])
+    sn, sd = np.empty((R, num.shape[1])), np.empty((R, den.shape[1]))
+    for p in range(R):
+        rn, rd = num[min(p, num.shape[0] - 1)], den[min(p, den.shape[0] - 1)]
+        mn, md = _row_max(rn), _row_max(rd)
+        e = np.floor(np.log2(mn if (mn >= md or mn != mn) else md))
+        scale = np.exp2(-(e if np.isfinite(e) else 0.0))
+        for i in range(rn.shape[0]):
+            sn[p, i] = rn[i] * scale
+        for i in range(rd.shape[0]):
+            sd[p, i] = rd[i] * scale
+    return sn, sd
+
+
+@njit(cache=True, nogil=True)
+def _row_max(row):
+    """``np.abs(row).max()``: NaN if any is NaN."""
+    big = abs(row[0])
+    for x in row[1:]:
+        x = abs(x)
+        if x != x:
+            return x
+        if x > big:
+            big = x
+    return big
+
+
+#: instructions of an admittance program (:func:`_program`, :func:`_run_program`)
+_ELEM, _MERGE, _NODE = 0, 1, 2
+_KINDS = ("spring", "damper", "inerter")
+
+
+def _program(tree):
+    """``(code, names, n_slots)``: the network as a postfix program for :func:`_run_program`, built once
+    per tree (:data:`_PROGRAMS`).
+
+    ``names``: the element of each of the first value slots.  Each series or parallel node first merges
+    its same-kind elements into one equivalent element, where its first one was (parallel admittances
+    add, k/s, c, b s: values add; in series the impedances add, reciprocals add), so merging is exact and
+    keeps the polynomial degree at the network's true order: ``_MERGE parallel out count slots...``;
+    then ``_ELEM kind slot`` for each element and the parts' own programs, in order, and
+    ``_NODE parallel count``.
+    """
+    prog = _PROGRAMS.get(tree)
+    if prog is not None:
+        return prog
+    code: list[int] = []
+    names: list[str] = []
+    merged = [0]
+
+    def slot(name: str) -> int:
+        if name not in names:
+            names.append(name)
+        return names.index(name)
+
+    def visit(node) -> None:
+        if isinstance(node, Element):
+            code.extend((_ELEM, _KINDS.index(node.kind), slot(node.name)))
+            return
+        par = int(isinstance(node, Parallel))
+        groups: dict[str, list[str]] = {}
+        for p in node.parts:
+            if isinstance(p, Element):
+                groups.setdefault(p.kind, []).append(p.name)
+        pending, placed, count = [], set(), 0
+        for p in node.parts:
+            if not isinstance(p, Element):
+                pending.append(p)
+                count += 1
+                continue
+            if p.kind in placed:
+                continue
+            placed.add(p.kind)
+            pending.append(groups[p.kind])
+            count += 1
+        for part in pending:
+            if isinstance(part, list) and len(part) > 1:
+                merged[0] += 1
+                code.extend((_MERGE, par, -merged[0], len(part), *(slot(n) for n in part)))
+                code.extend((_ELEM, _KINDS.index(_KIND[part[0][0]]), -merged[0]))
+            elif isinstance(part, list):
+                code.extend((_ELEM, _KINDS.index(_KIND[part[0][0]]), slot(part[0])))
+            else:
+                visit(part)
+        code.extend((_NODE, par, count))
+
+    visit(tree)
+    n = len(names)           # merged slots after the elements' own
+    code = np.array([c if c >= 0 else n - 1 - c for c in code], dtype=np.int64)
+    if len(_PROGRAMS) > 1024:
+        _PROGRAMS.clear()
+    prog = _PROGRAMS[tree] = (code, tuple(names), n + merged[0])
+    return prog
+
+
+_PROGRAMS: dict = {}
 
 
 def admittance_poly(tree, values: Mapping[str, np.ndarray]):
@@ -355,21 +368,146 @@ def admittance_poly(tree, values: Mapping[str, np.ndarray]):
 
     Same-kind elements of one series or parallel group are merged first, and
     the coefficients are rescaled by powers of two when they grow beyond
-    1e100, so a network of many elements is neither over-ordered nor overflows.
+    1e100, so a network of many elements is neither over-ordered nor overflows
+    (:func:`_program`, run compiled by :func:`_run_program`).  A value is a
+    scalar or an array ``(P,)``; a population of one row is returned where every
+    value is a scalar.
     """
-    if isinstance(tree, Element):
-        return _element_poly(tree.kind, _element_value(tree.name, values))
-    polys = _merge_equal([(_element_poly(p[1], p[2]) if p[0] == "elem" else admittance_poly(p[1], values))
-                          for p in _merged_values(tree, values)], isinstance(tree, Parallel))
-    num, den = polys[0]
-    for n2, d2 in polys[1:]:
-        if isinstance(tree, Parallel):
-            num, den = _padd(_pmul(num, d2), _pmul(n2, den)), _pmul(den, d2)
-        else:  # series: 1/Y = 1/Y1 + 1/Y2
-            num, den = _pmul(num, n2), _padd(_pmul(num, d2), _pmul(n2, den))
-        num, den = _trim(num, den)
-        num, den = _rescale(num, den)
-    return num, den
+    code, names, n_slots = _program(tree)
+    vals = []
+    for name in names:
+        try:
+            vals.append(np.atleast_1d(np.asarray(values[name], dtype=float)))
+        except KeyError:
+            raise NetworkError(f"no value for network element {name!r}") from None
+    rows = np.array([v.shape[0] for v in vals], dtype=np.int64)
+    P = int(rows.max())
+    if any(v.ndim != 1 or v.shape[0] not in (1, P) for v in vals):
+        raise NetworkError(f"network {tree}: element values must be scalars or arrays of one length, got "
+                           + ", ".join(f"{n} {np.shape(values[n])}" for n in names))
+    V = np.empty((len(vals), P))
+    for i, v in enumerate(vals):
+        V[i] = v
+    return _run_program(code, V, rows, n_slots)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _run_program(code, V, rows, n_slots):
+    """Run an admittance program (:func:`_program`) on the element values ``V`` (element, design) whose
+    first ``rows[e]`` columns are element ``e``'s values (1: a scalar, broadcast).
+
+    A node merges equal part admittances exactly (``m`` equal ``Y`` in parallel give ``m Y``, in series
+    ``Y / m``: identical blocks add no uncontrollable, undamped internal modes), then folds its parts::
+
+        parallel: num, den = num d2 + n2 den, den d2;   series: num, den = num n2, num d2 + n2 den
+
+    each step followed by :func:`_trim` and :func:`_rescale`.
+    """
+    P = V.shape[1]
+    vals = np.zeros((n_slots, P))
+    vrows = np.ones(n_slots, dtype=np.int64)
+    vals[:V.shape[0]] = V
+    vrows[:rows.shape[0]] = rows
+    nums = [np.zeros((1, 1))]
+    dens = [np.zeros((1, 1))]
+    nums.pop()
+    dens.pop()
+    pc = 0
+    while pc < code.shape[0]:
+        op = code[pc]
+        if op == _ELEM:
+            kind, sl = code[pc + 1], code[pc + 2]
+            pc += 3
+            r = vrows[sl]
+            v = np.empty((r, 1))
+            v[:, 0] = vals[sl, :r]
+            if kind == 0:                              # k / s
+                den = np.zeros((r, 2))
+                den[:, 1] = 1.0
+                nums.append(v)
+                dens.append(den)
+            elif kind == 1:                            # c
+                nums.append(v)
+                dens.append(np.ones((r, 1)))
+            else:                                      # b s
+                num = np.zeros((r, 2))
+                num[:, 1] = v[:, 0]
+                nums.append(num)
+                dens.append(np.ones((r, 1)))
+        elif op == _MERGE:
+            par, out, count = code[pc + 1], code[pc + 2], code[pc + 3]
+            members = code[pc + 4:pc + 4 + count]
+            pc += 4 + count
+            r = 1
+            for m in members:
+                r = max(r, vrows[m])
+            for p in range(r):
+                x = vals[members[0], min(p, vrows[members[0]] - 1)]
+                if par:                                # v0 + v1 + ...
+                    for m in members[1:]:
+                        x = x + vals[m, min(p, vrows[m] - 1)]
+                else:                                  # 1 / (1/v0 + 1/v1 + ...), 0 unless finite and positive
+                    inv = 1.0 / x
+                    for m in members[1:]:
+                        inv = inv + 1.0 / vals[m, min(p, vrows[m] - 1)]
+                    x = 1.0 / inv if (np.isfinite(inv) and inv > 0) else 0.0
+                vals[out, p] = x
+            vrows[out] = r
+        else:
+            par, count = code[pc + 1], code[pc + 2]
+            pc += 3
+            base = len(nums) - count
+            un, ud, mult = [nums[base]], [dens[base]], [1]
+            un.pop()
+            ud.pop()
+            mult.pop()
+            for i in range(base, base + count):
+                n_i, d_i = nums[i], dens[i]
+                found = False
+                for j in range(len(un)):
+                    if _equal(un[j], n_i) and _equal(ud[j], d_i):
+                        mult[j] += 1
+                        found = True
+                        break
+                if not found:
+                    un.append(n_i)
+                    ud.append(d_i)
+                    mult.append(1)
+            if max(mult) > 1:
+                for j in range(len(un)):
+                    if par:
+                        un[j] = un[j] * float(mult[j])
+                    else:
+                        ud[j] = ud[j] * float(mult[j])
+            else:
+                un, ud = nums[base:], dens[base:]
+            num, den = un[0], ud[0]
+            for j in range(1, len(un)):
+                n2, d2 = un[j], ud[j]
+                if par:
+                    num, den = _padd_c(_pmul_c(num, d2), _pmul_c(n2, den)), _pmul_c(den, d2)
+                else:
+                    num, den = _pmul_c(num, n2), _padd_c(_pmul_c(num, d2), _pmul_c(n2, den))
+                num, den = _trim(num, den)
+                num, den = _rescale(num, den)
+            for _ in range(count):
+                nums.pop()
+                dens.pop()
+            nums.append(num)
+            dens.append(den)
+    return nums[0], dens[0]
+
+
+@njit(cache=True, nogil=True)
+def _equal(a, b):
+    """``np.array_equal(a, b)``: same shape and every entry ``==`` (NaN is not equal to itself)."""
+    if a.shape[0] != b.shape[0] or a.shape[1] != b.shape[1]:
+        return False
+    for p in range(a.shape[0]):
+        for i in range(a.shape[1]):
+            if not a[p, i] == b[p, i]:
+                return False
+    return True
 
 
 def polyval_asc(c: np.ndarray, s: np.ndarray) -> np.ndarray:

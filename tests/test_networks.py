@@ -290,14 +290,15 @@ def test_compiled_polynomial_arithmetic_is_the_numpy_expression_bit_for_bit(a, b
         total = np.zeros((P, max(a.shape[1], b.shape[1])))
         total[:, :a.shape[1]] += a
         total[:, :b.shape[1]] += b
-    for got, want in ((nw._pmul(a, b), prod), (nw._padd(a, b), total)):
+    c = np.ascontiguousarray
+    for got, want in ((nw._pmul_c(c(a), c(b)), prod), (nw._padd_c(c(a), c(b)), total)):
         assert got.shape == want.shape
         np.testing.assert_array_equal(np.isnan(got), np.isnan(want))
         num = ~np.isnan(want)                       # every number to the bit, -0.0 included (a NaN's sign is not)
         np.testing.assert_array_equal(got[num].view(np.int64), want[num].view(np.int64))
     for x in (a, b):
         np.testing.assert_array_equal(nonzero_column_mask(np.ascontiguousarray(x)), x.any(axis=0))
-        big, ref = nw._abs_max(x), np.abs(x).max(initial=0.0)
+        big, ref = nw._abs_max_c(c(x)), np.abs(x).max(initial=0.0)
         assert (np.isnan(big) and np.isnan(ref)) or big == ref
 
 
@@ -333,3 +334,14 @@ def test_decompose_marks_a_vanishing_leading_coefficient_or_a_non_finite_realisa
     dec = nw.decompose(parse_network("k1 | c1"), {}, 3)
     assert dec.ok.tolist() == [True, False, False]
     assert dec.residual.A.shape == (3, 2, 2) and np.isfinite(dec.residual.A[0]).all()
+
+
+def test_element_values_of_different_lengths_are_refused_not_broadcast():
+    """Arrays of 3 and 2 values cannot be one population (a batch of one row, a scalar, broadcasts)."""
+    tree = parse_network("(k1 | c1) - b1")
+    with pytest.raises(NetworkError, match=r"k1 \(3,\), c1 \(2,\)"):
+        admittance_poly(tree, {"k1": np.ones(3), "c1": np.ones(2), "b1": 1.0})
+    num, den = admittance_poly(tree, {"k1": np.ones(3), "c1": np.ones(1), "b1": 1.0})
+    assert num.shape[0] == den.shape[0] == 3
+    with pytest.raises(NetworkError, match="no value for network element"):
+        admittance_poly(tree, {"k1": 1.0})
