@@ -300,18 +300,6 @@ def _pattern(shape, flat) -> _Pattern:
 _NO_ENTRIES = np.zeros(0, dtype=np.int64)
 
 
-def _leaf(M: np.ndarray):
-    """``(values (rows, nnz), pattern)`` of a batched array, non-zero in any design (NaN counts as non-zero)."""
-    flat = M.reshape(M.shape[0], -1)
-    if flat.shape[1] == 0:                      # an empty matrix (a block without states, inputs or outputs)
-        return flat, _pattern(M.shape[1:], _NO_ENTRIES)
-    if flat.dtype == np.float64:
-        values, nz = _nonzero_columns(np.ascontiguousarray(flat))
-        return values, _pattern(M.shape[1:], nz)
-    nz = flat.any(axis=0).nonzero()[0]          # NaN is true, -0.0 false, as for ``!= 0``
-    return flat[:, nz], _pattern(M.shape[1:], nz)
-
-
 @njit(cache=True, nogil=True)
 def nonzero_column_mask(flat):
     """Columns of a C-ordered ``flat`` (rows, k) non-zero in any row: ``flat.any(axis=0)`` (``x != 0``:
@@ -536,6 +524,54 @@ def _tape_plan(key, leaf_pats, shapes, ny, K, E, S):
     return _plan(("tape", key, tuple(leaf_pats)), make)
 
 
+def _gather(mats, rows: int):
+    """The non-zero columns (in any design; NaN non-zero, -0.0 zero) of the matrices ``mats`` flattened
+    and side by side, gathered in one compiled pass: ``(values (rows, nnz), their columns)``."""
+    if not mats:
+        return np.zeros((rows, 0)), _NO_ENTRIES
+    flat = np.concatenate([M.reshape(M.shape[0], -1) for M in mats], axis=1, dtype=float)
+    return _nonzero_columns(flat) if flat.shape[1] else (flat, _NO_ENTRIES)
+
+
+def _leaf_plan(key, mats, P: int, shapes, NY: int, K, E, S):
+    """``(leaf values of the population, leaf values shared by it, the cached plan)`` of a sparse connect.
+
+    The leaves are the blocks' matrices (A, B, C, D of each block in turn): those of one row per design
+    are gathered together, those of one row for all (a block of one design) apart.  Their zero
+    patterns and the wiring ``key`` give, once, the patterns, the :class:`_Tape` and the positions of
+    both kinds of leaf values in its work vector; None for an algebraic loop.
+    """
+    many = tuple(M.shape[0] == P and P > 1 for M in mats)
+    leaf_p, nz_p = _gather([M for M, k in zip(mats, many) if k], P)
+    leaf_1, nz_1 = _gather([M for M, k in zip(mats, many) if not k], 1)
+    sizes = tuple(M.shape[1:] for M in mats)
+
+    def make():
+        cuts = {True: np.cumsum([0] + [a * b for (a, b), k in zip(sizes, many) if k]),
+                False: np.cumsum([0] + [a * b for (a, b), k in zip(sizes, many) if not k])}
+        nz = {True: nz_p, False: nz_1}
+        seen = {True: 0, False: 0}
+        pats, where = [], []
+        for shape, k in zip(sizes, many):
+            lo, hi = cuts[k][seen[k]], cuts[k][seen[k] + 1]
+            seen[k] += 1
+            i0, i1 = np.searchsorted(nz[k], (lo, hi))
+            pats.append(_pattern(shape, nz[k][i0:i1] - lo))
+            where.append((k, i1 - i0))
+        tape = _tape_plan(key, pats, shapes, NY, K, E, S)
+        if tape is None:
+            return None
+        leaf_off, consts, *rest = tape
+        pos = {True: [], False: []}
+        for off, (k, count) in zip(leaf_off, where):
+            pos[k].append(off + np.arange(count, dtype=np.int64))
+        cat = lambda xs: np.concatenate(xs + [_NO_ENTRIES])
+        return (consts, cat(pos[False]), cat(pos[True]), *rest)
+
+    plan = _plan(("leaves", key, sizes, many, nz_p.tobytes(), nz_1.tobytes()), make)
+    return None if plan is None else (np.ascontiguousarray(leaf_p), leaf_1, plan)
+
+
 def _connect_sparse(blocks, connections, inputs, outputs) -> SSBatch | None:
     """:func:`connect` on the structural non-zeros of the whole population (None: algebraic loop).
 
@@ -554,21 +590,13 @@ def _connect_sparse(blocks, connections, inputs, outputs) -> SSBatch | None:
     nb = len(blocks)
     shapes = (([(on[i], on[i]) for i in range(nb)], (N, N)), ([(on[i], om[i]) for i in range(nb)], (N, NU)),
               ([(op[i], on[i]) for i in range(nb)], (NY, N)), ([(op[i], om[i]) for i in range(nb)], (NY, NU)))
-    leaves = [_leaf(getattr(b, X)) for X in "ABCD" for b in blocks]
-    tape = _tape_plan(key, [pt for _, pt in leaves], shapes, NY, K, E, S)
-    if tape is None:
+    mats = [getattr(b, X) for X in "ABCD" for b in blocks]
+    plan = _leaf_plan(key, mats, P, shapes, NY, K, E, S)
+    if plan is None:
         return None
-    leaf_off, consts, t1, t2, seg, slots, outs = tape
-    many = tuple(v.shape[0] == P and P > 1 for v, _ in leaves)
-    vp = [v for (v, _), k in zip(leaves, many) if k]
-    leaf_p = np.ascontiguousarray(np.concatenate(vp, axis=1) if vp else np.zeros((P, 0)))
-    pos_p = _plan(("pos", key, tuple(pt for _, pt in leaves), many), lambda: np.concatenate(
-        [leaf_off[i] + np.arange(v.shape[1]) for i, ((v, _), k) in enumerate(zip(leaves, many)) if k]
-        + [np.zeros(0, dtype=np.int64)]))
+    leaf_p, cvals, (consts, cpos, pos_p, t1, t2, seg, slots, outs) = plan
     consts = consts.copy()
-    for i, ((v, _), k) in enumerate(zip(leaves, many)):
-        if not k:
-            consts[leaf_off[i]:leaf_off[i] + v.shape[1]] = v[0]
+    consts[cpos] = cvals[0]
     dense = [np.zeros((P, pat.shape[0] * pat.shape[1])) for _, pat in outs]
     _run_tape(leaf_p, pos_p, consts, t1, t2, seg, slots,
               dense[0], outs[0][1].flat, outs[0][0], dense[1], outs[1][1].flat, outs[1][0],

@@ -95,15 +95,20 @@ def test_population_connect_equals_the_dense_formulas_design_by_design():
                                np.zeros((3, 2, 2)), np.ones((1, 1, 4)), np.zeros((2, 0, 3)),
                                np.random.default_rng(5).standard_normal((4, 6, 6))[:, ::2, 1:]])
 def test_leaf_values_are_the_columns_nonzero_in_any_design(M):
-    from railopt.linear import _leaf
-    flat = M.reshape(M.shape[0], -1)
+    """The leaves of a connect: the matrices flattened side by side, their columns non-zero in any design."""
+    from railopt.linear import _gather
+    rows = M.shape[0]
+    other = np.arange(2.0 * rows).reshape(rows, 1, 2) - 1.0            # a second matrix after it
+    flat = np.concatenate([M.reshape(rows, -1), other.reshape(rows, -1)], axis=1)
     nz = np.flatnonzero(flat.any(axis=0))         # NaN counts as non-zero, -0.0 as zero
-    values, pattern = _leaf(M)
-    np.testing.assert_array_equal(pattern.flat, nz)
-    assert pattern.shape == M.shape[1:]
+    values, cols = _gather([M, other], rows)
+    np.testing.assert_array_equal(cols, nz)
     np.testing.assert_array_equal(values, flat[:, nz])
-    assert values.shape == (M.shape[0], nz.size)
-    M32 = M.astype(np.float32)                    # another dtype takes the NumPy route, with the same answer
-    iv, ip = _leaf(M32)
-    np.testing.assert_array_equal(ip.flat, np.flatnonzero(M32.reshape(M.shape[0], -1).any(axis=0)))
-    np.testing.assert_array_equal(iv, M32.reshape(M.shape[0], -1)[:, ip.flat])
+    assert values.shape == (rows, nz.size)
+    M32 = M.astype(np.float32)                    # another float type: the same columns and values
+    iv, ic = _gather([M32, other], rows)
+    flat32 = np.concatenate([M32.reshape(rows, -1).astype(float), other.reshape(rows, -1)], axis=1)
+    np.testing.assert_array_equal(ic, np.flatnonzero(flat32.any(axis=0)))
+    np.testing.assert_array_equal(iv, flat32[:, ic])
+    e, ec = _gather([], rows)
+    assert e.shape == (rows, 0) and ec.size == 0
