@@ -1,5 +1,6 @@
 """The index formulas (Eq. 3.100-3.114) computed two ways: the compiled table against a NumPy transcription."""
 import numpy as np
+import pandas as pd
 import pytest
 
 from railopt.analysis.indices import GRADIENT_OUTPUTS, STOCHASTIC_OUTPUTS, indices_from_stats
@@ -77,3 +78,17 @@ def test_index_table_of_a_known_covariance():
     assert row["J3c_kN"] == row["J3_kN"] == pytest.approx((4 + 3) / 1e3)
     assert row["J3ac1_kN"] == pytest.approx((5 + 3) / 1e3)
     assert row["J4_W"] == 7.0 and row["Ps_W"] == -3.0 and row["Pp_W"] == 40.0
+
+
+def test_index_table_is_an_ordinary_frame_of_its_own():
+    """Built from its blocks: the caller's arrays are not shared, and the usual edits and joins work."""
+    ok = np.array([True, False, True])
+    Y = np.tile(np.eye(17), (3, 1, 1))
+    df = indices_from_stats(Y, np.ones((3, 6)), np.array([1.0]), ok)
+    df.loc[0, "stable"] = False
+    df["J2_cm"] = 0.0
+    assert ok.tolist() == [True, False, True]
+    both = pd.concat([df, df], ignore_index=True)
+    assert both.shape == (6, len(INDEX_COLUMNS)) and both["stable"].dtype == bool
+    assert list(df.dtypes[:-1]) == [np.float64] * (len(INDEX_COLUMNS) - 1)
+    assert df.index.equals(pd.RangeIndex(3))

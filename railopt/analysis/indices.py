@@ -26,6 +26,11 @@ import numpy as np
 import pandas as pd
 from numba import njit
 
+try:                                        # pandas >= 3: a frame from its blocks, without the constructor's checks
+    from pandas.api.internals import create_dataframe_from_blocks
+except ImportError:                         # pragma: no cover - pandas 2
+    create_dataframe_from_blocks = None
+
 from ..vocabulary import G, INDEX_COLUMNS, SE_COLUMNS
 
 __all__ = ["G", "INDEX_COLUMNS", "SE_COLUMNS", "STOCHASTIC_OUTPUTS", "GRADIENT_OUTPUTS", "COVARIANCE_PAIRS", "indices_from_stats",
@@ -73,11 +78,14 @@ def indices_from_stats(Y: np.ndarray, peak: np.ndarray, c_p: np.ndarray, ok: np.
     """
     Y, peak, ok = (np.ascontiguousarray(a, dtype=t) for a, t in ((Y, float), (peak, float), (ok, np.bool_)))
     c_p = np.ascontiguousarray(np.broadcast_to(np.asarray(c_p, dtype=float), ok.shape))
-    M = np.empty((ok.shape[0], len(_FLOAT_COLUMNS)))
+    M = np.empty((len(_FLOAT_COLUMNS), ok.shape[0]))        # column by column, as the frame holds them
     _index_rows(Y, peak, c_p, ok, _IY, _IG, _COL, M)
-    df = pd.DataFrame(M, columns=_FLOAT_COLUMNS)
-    df.insert(len(_FLOAT_COLUMNS), "stable", ok.copy())
-    return df
+    if create_dataframe_from_blocks is None:
+        df = pd.DataFrame(M.T, columns=_FLOAT_COLUMNS)
+        df.insert(len(_FLOAT_COLUMNS), "stable", ok.copy())
+        return df
+    return create_dataframe_from_blocks([(M, _FLOAT_PLACE), (ok.copy()[None, :], _STABLE_PLACE)],
+                                        index=pd.RangeIndex(ok.shape[0]), columns=_COLUMNS)
 
 
 @njit(cache=True, nogil=True)
@@ -88,7 +96,7 @@ def _max(a, b):
 
 @njit(cache=True, nogil=True)
 def _index_rows(Y, peak, c_p, ok, iy, ig, col, M):
-    """The formulas of :func:`indices_from_stats` (its Notes), design by design, into ``M[d, col[k]]``;
+    """The formulas of :func:`indices_from_stats` (its Notes), design by design, into ``M[col[k], d]``;
     NaN in every column of a design that is not ``ok``.
 
     ``iy``: positions in ``Y`` of acc_L, acc_M, acc_T, zD1, zD2, Fc1, Fc2, Fa1,
@@ -102,7 +110,7 @@ def _index_rows(Y, peak, c_p, ok, iy, ig, col, M):
     for d in range(Y.shape[0]):
         if not ok[d]:
             for k in range(col.shape[0]):
-                M[d, col[k]] = nan
+                M[col[k], d] = nan
             continue
         for k in range(9):
             v = Y[d, iy[k], iy[k]]
@@ -123,7 +131,7 @@ def _index_rows(Y, peak, c_p, ok, iy, ig, col, M):
              1e3 * s[3], 1e3 * s[4], 1e3 * peak[d, ig[0]], 1e3 * peak[d, ig[1]],
              Fc1 / 1e3, Fc2 / 1e3, Fa1 / 1e3, Fa2 / 1e3)
         for k in range(col.shape[0]):
-            M[d, col[k]] = r[k]
+            M[col[k], d] = r[k]
 
 
 _IX = {name: i for i, name in enumerate(STOCHASTIC_OUTPUTS)}
@@ -138,6 +146,8 @@ _IG = np.array([_GX[n] for n in ("zD1", "zD2", "Fc1", "Fc2", "Fa1", "Fa2")], dty
 #: the float columns as one prebuilt Index (pandas 3 takes 90 us to turn the list into one, every call)
 _FLOAT_COLUMNS = pd.Index(INDEX_COLUMNS[:-1])
 _COL = np.array([INDEX_COLUMNS.index(c) for c in _FORMULAS], dtype=np.int64)
+_COLUMNS = pd.Index(INDEX_COLUMNS)
+_FLOAT_PLACE, _STABLE_PLACE = np.arange(len(INDEX_COLUMNS) - 1), np.array([len(INDEX_COLUMNS) - 1])
 
 
 def sampling_errors(df: pd.DataFrame, Y: np.ndarray, batches: np.ndarray, ok: np.ndarray) -> pd.DataFrame:
