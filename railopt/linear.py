@@ -547,14 +547,11 @@ def _leaf_plan(key, mats, P: int, shapes, NY: int, K, E, S):
     sizes = tuple(M.shape[1:] for M in mats)
 
     def make():
-        cuts = {True: np.cumsum([0] + [a * b for (a, b), k in zip(sizes, many) if k]),
-                False: np.cumsum([0] + [a * b for (a, b), k in zip(sizes, many) if not k])}
-        nz = {True: nz_p, False: nz_1}
-        seen = {True: 0, False: 0}
+        nz, start = {True: nz_p, False: nz_1}, {True: 0, False: 0}
         pats, where = [], []
-        for shape, k in zip(sizes, many):
-            lo, hi = cuts[k][seen[k]], cuts[k][seen[k] + 1]
-            seen[k] += 1
+        for shape, k in zip(sizes, many):           # each matrix's columns of the flattened side-by-side
+            lo = start[k]
+            start[k] = hi = lo + shape[0] * shape[1]
             i0, i1 = np.searchsorted(nz[k], (lo, hi))
             pats.append(_pattern(shape, nz[k][i0:i1] - lo))
             where.append((k, i1 - i0))
