@@ -26,6 +26,7 @@ and the bogie down, so a spring gives F = k z_D.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from .linear import SSBatch
 from .vocabulary import key_table
@@ -73,31 +74,116 @@ def delays(l_v, l_b, V):
     return np.array([0.0, 2 * l_b, 2 * l_v, 2 * (l_b + l_v)]) / V
 
 
+@njit(cache=True, nogil=True)
 def _geometry(l_v, l_b):
     """T_p (4x6) and T_s (2x6): deflections from coordinates, per design."""
     P = l_v.shape[0]
     Tp = np.zeros((P, 4, 6))
-    for j, (col, s) in enumerate(((2, 1), (2, -1), (4, 1), (4, -1))):
-        Tp[:, j, col] = 1.0
-        Tp[:, j, col + 1] = s * l_b
     Ts = np.zeros((P, 2, 6))
-    for i, (col, s) in enumerate(((2, 1), (4, -1))):
-        Ts[:, i, 0] = -1.0
-        Ts[:, i, 1] = -s * l_v
-        Ts[:, i, col] = 1.0
+    for p in range(P):
+        for j, (col, s) in enumerate(((2, 1), (2, -1), (4, 1), (4, -1))):
+            Tp[p, j, col] = 1.0
+            Tp[p, j, col + 1] = s * l_b[p]
+        for i, (col, s) in enumerate(((2, 1), (4, -1))):
+            Ts[p, i, 0] = -1.0
+            Ts[p, i, 1] = -s * l_v[p]
+            Ts[p, i, col] = 1.0
     return Tp, Ts
 
 
-_UNIT = np.eye(12, dtype=bool)          # state unit vectors (the z_D rows of Fk)
-_MINUS_EYE4 = -np.eye(4)                 # the track velocities in e_p' = T_p q' - v_w
 #: the values the mass matrix and the primary terms of side_view depend on (with b0)
 _MASS_KEYS = ("m_v", "I_vy", "m_b", "I_by", "l_v", "l_b", "k_p", "c_p")
 
 
 def _shared(x) -> bool:
     """The same value for every design (NaN is never shared)."""
-    x = np.asarray(x)
-    return bool((x == x.reshape(-1)[0]).all())
+    return _all_equal(np.ascontiguousarray(x, dtype=float).reshape(-1))
+
+
+@njit(cache=True, nogil=True)
+def _all_equal(x):
+    """``(x == x[0]).all()``: False for NaN."""
+    for v in x:
+        if not v == x[0]:
+            return False
+    return True
+
+
+#: the rows of SIDE_VIEW_OUTPUTS that :func:`_assemble` writes, in its order
+_ASSEMBLY_ROWS = np.array([_ROW[n] for n in ("acc_L", "acc_M", "acc_T", "zD1", "zD2", "zDdot1", "zDdot2", "zDddot1",
+                                             "zDddot2", "ep1", "ep2", "ep3", "ep4", "epdot1", "epdot2", "epdot3",
+                                             "epdot4", "vel_L", "vel_T") + tuple(f"{c}_dot" for c in COORDS)
+                          + ("Fk1", "Fk2")], dtype=np.int64)
+
+
+@njit(cache=True, nogil=True)
+def _assemble(Tp, Ts, Kp, Ks, Cq, Bp, nMTs, l_v, k0, c0, rows, n_out):
+    """``A, B, C, D`` of :func:`side_view` from its blocks, design by design (a block of one row: shared).
+
+    ``A = [[0, 0, T_p], [0, 0, T_s], [K_p, K_s, C_q]]`` on ``[e_p; z_D; q']``, ``B = [[-I_4, 0], [0, 0],
+    [B_p, -M^-1 T_s^T]]``; the outputs by row (``rows``, :data:`_ASSEMBLY_ROWS`): body accelerations
+    ``q''_0 + s l_v q''_1`` (Eq. 3.93), deflections and their rates, ``z_D''_i = T_s,i q''``, ``e_p``,
+    ``e_p'``, the body velocities ``q'_0 + s l_v q'_1`` and ``q'``, and ``F_k,i = k0 z_D,i + c0 z_D,i'``.
+    Compiled: the same IEEE operations, in the same order, as the NumPy assignments it replaced
+    (``-I_4`` with its ``-0.0``, the sums of ``z_D''`` from zero, as ``einsum`` adds them).
+    """
+    P = Tp.shape[0]
+    A = np.zeros((P, 12, 12))
+    B = np.zeros((P, 12, 6))
+    C = np.zeros((P, n_out, 12))
+    D = np.zeros((P, n_out, 6))
+    for p in range(P):
+        rk, rb, rs = min(p, Kp.shape[0] - 1), min(p, Bp.shape[0] - 1), min(p, nMTs.shape[0] - 1)
+        rc = min(p, Cq.shape[0] - 1)
+        for c in range(6):
+            for j in range(4):
+                A[p, j, 6 + c] = Tp[p, j, c]
+            for i in range(2):
+                A[p, 4 + i, 6 + c] = Ts[p, i, c]
+        for r in range(6):
+            for c in range(4):
+                A[p, 6 + r, c] = Kp[rk, r, c]
+                B[p, 6 + r, c] = Bp[rb, r, c]
+            for c in range(2):
+                A[p, 6 + r, 4 + c] = Ks[p, r, c]
+                B[p, 6 + r, 4 + c] = nMTs[rs, r, c]
+            for c in range(6):
+                A[p, 6 + r, 6 + c] = Cq[rc, r, c]
+        for j in range(4):
+            for c in range(4):
+                B[p, j, c] = -1.0 if j == c else -0.0
+        for k, s in enumerate((1.0, 0.0, -1.0)):                   # acc_L, acc_M, acc_T
+            sl = s * l_v[p]
+            for n in range(12):
+                C[p, rows[k], n] = A[p, 6, n] + sl * A[p, 7, n]
+            for m in range(6):
+                D[p, rows[k], m] = B[p, 6, m] + sl * B[p, 7, m]
+        for i in range(2):
+            C[p, rows[3 + i], 4 + i] = 1.0
+            for n in range(12):
+                C[p, rows[5 + i], n] = A[p, 4 + i, n]
+                acc = 0.0
+                for k in range(6):
+                    acc += Ts[p, i, k] * A[p, 6 + k, n]
+                C[p, rows[7 + i], n] = acc
+                C[p, rows[25 + i], n] = k0[p] * (1.0 if n == 4 + i else 0.0) + c0[p] * A[p, 4 + i, n]
+            for m in range(6):
+                acc = 0.0
+                for k in range(6):
+                    acc += Ts[p, i, k] * B[p, 6 + k, m]
+                D[p, rows[7 + i], m] = acc
+        for j in range(4):
+            C[p, rows[9 + j], j] = 1.0
+            for n in range(12):
+                C[p, rows[13 + j], n] = A[p, j, n]
+            for m in range(6):
+                D[p, rows[13 + j], m] = B[p, j, m]
+        for k, s in enumerate((1.0, -1.0)):                        # vel_L, vel_T
+            C[p, rows[17 + k], 6] = 1.0
+            C[p, rows[17 + k], 7] = s * l_v[p]
+        for k in range(6):
+            C[p, rows[19 + k], 6 + k] = 1.0
+    return A, B, C, D
 
 
 def side_view(p: dict, k0, c0, b0) -> SSBatch:
@@ -118,7 +204,7 @@ def side_view(p: dict, k0, c0, b0) -> SSBatch:
     bogie velocities, and ``Fk1, Fk2`` (= k0 z_D + c0 z_D').
     """
     P = np.asarray(p["m_v"]).shape[0]
-    l_v, l_b = np.asarray(p["l_v"], float), np.asarray(p["l_b"], float)
+    l_v, l_b = np.ascontiguousarray(p["l_v"], float), np.ascontiguousarray(p["l_b"], float)
     Tp, Ts = _geometry(l_v, l_b)
     # the mass matrix and what follows from it once, where it is the same for every design
     one = slice(0, 1) if P > 1 and all(_shared(x) for x in (b0, *(p[k] for k in _MASS_KEYS))) else slice(None)
@@ -136,38 +222,6 @@ def side_view(p: dict, k0, c0, b0) -> SSBatch:
     Kp = nMTp * kp                           # on e_p
     Ks = nMTs * k0[:, None, None]            # on z_D
     Cq = nMinv @ (cp * (TpT @ Tp1) + c0[:, None, None] * TsTs)
-    n = 12
-    A = np.zeros((P, n, n))
-    A[:, 0:4, 6:12] = Tp
-    A[:, 4:6, 6:12] = Ts
-    A[:, 6:12, 0:4] = Kp
-    A[:, 6:12, 4:6] = Ks
-    A[:, 6:12, 6:12] = Cq
-    B = np.zeros((P, n, 6))
-    B[:, 0:4, 0:4] = _MINUS_EYE4
-    B[:, 6:12, 0:4] = Minv @ TpT * cp
-    B[:, 6:12, 4:6] = nMTs
-    # outputs (rows of SIDE_VIEW_OUTPUTS, by name, written in place)
-    qdd_A, qdd_B = A[:, 6:12, :], B[:, 6:12, :]
-    C = np.zeros((P, len(SIDE_VIEW_OUTPUTS), n))
-    D = np.zeros((P, len(SIDE_VIEW_OUTPUTS), 6))
-    R = _ROW
-    for name, s in (("acc_L", 1.0), ("acc_M", 0.0), ("acc_T", -1.0)):
-        C[:, R[name]] = qdd_A[:, 0] + s * l_v[:, None] * qdd_A[:, 1]
-        D[:, R[name]] = qdd_B[:, 0] + s * l_v[:, None] * qdd_B[:, 1]
-    for i in range(2):
-        C[:, R[f"zD{i + 1}"], 4 + i] = 1.0
-        C[:, R[f"zDdot{i + 1}"]] = A[:, 4 + i]
-        C[:, R[f"zDddot{i + 1}"]] = np.einsum("pk,pkn->pn", Ts[:, i], qdd_A)
-        D[:, R[f"zDddot{i + 1}"]] = np.einsum("pk,pkm->pm", Ts[:, i], qdd_B)
-        C[:, R[f"Fk{i + 1}"]] = k0[:, None] * _UNIT[4 + i] + c0[:, None] * A[:, 4 + i]  # k0 z_D + c0 z_D'
-    for j in range(4):
-        C[:, R[f"ep{j + 1}"], j] = 1.0
-        C[:, R[f"epdot{j + 1}"]] = A[:, j]
-        D[:, R[f"epdot{j + 1}"]] = B[:, j]
-    for name, s in (("vel_L", 1.0), ("vel_T", -1.0)):
-        C[:, R[name], 6] = 1.0
-        C[:, R[name], 7] = s * l_v
-    for k, coord in enumerate(COORDS):
-        C[:, R[f"{coord}_dot"], 6 + k] = 1.0
+    A, B, C, D = _assemble(Tp, Ts, Kp, Ks, Cq, Minv @ TpT * cp, nMTs, l_v, k0, c0, _ASSEMBLY_ROWS,
+                           len(SIDE_VIEW_OUTPUTS))
     return SSBatch(A, B, C, D, MECH_STATES, ("vw1", "vw2", "vw3", "vw4", "F1", "F2"), SIDE_VIEW_OUTPUTS)
