@@ -324,3 +324,53 @@ def test_side_view_of_a_population_is_that_of_each_design_alone(shared):
         alone = side_view({k: v[d:d + 1] for k, v in p.items()}, k0[d:d + 1], c0[d:d + 1], b0[d:d + 1])
         for X, Y in zip((whole.A, whole.B, whole.C, whole.D), (alone.A, alone.B, alone.C, alone.D)):
             np.testing.assert_array_equal(X[d].view(np.int64), Y[0].view(np.int64))
+
+
+@pytest.mark.parametrize("shared", [True, False])
+def test_side_view_outputs_are_the_numpy_rows_of_its_state_equations(shared):
+    """The compiled assembly against NumPy on whole arrays: the geometry blocks and -I_4 of A and B by hand,
+    then every output row from A and B (accelerations at L/M/T, z_D'' = T_s q'', F_k = k0 z_D + c0 z_D'),
+    bit for bit."""
+    from railopt.vehicle import COORDS, SIDE_VIEW_OUTPUTS, VEHICLE_KEYS, side_view
+    rng = np.random.default_rng(9)
+    P = 4
+    p = {k: np.full(P, float(VEHICLE[k])) for k in VEHICLE_KEYS if k in VEHICLE}
+    if not shared:
+        for k in ("l_v", "l_b", "k_p"):
+            p[k] = p[k] * (1 + 0.2 * rng.random(P))
+    k0, c0 = 1e5 * (1 + rng.random(P)), 1e4 * (1 + rng.random(P))
+    sv = side_view(p, k0, c0, np.full(P, 120.0))
+    A, B, C, D = sv.A, sv.B, sv.C, sv.D
+    l_v, l_b = p["l_v"], p["l_b"]
+    Tp = np.zeros((P, 4, 6))
+    for j, (col, s) in enumerate(((2, 1), (2, -1), (4, 1), (4, -1))):      # e_p: bogie bounce -/+ l_b pitch
+        Tp[:, j, col], Tp[:, j, col + 1] = 1.0, s * l_b
+    Ts = np.zeros((P, 2, 6))
+    for i, (col, s) in enumerate(((2, 1), (4, -1))):                      # z_D: bogie - body at +/- l_v
+        Ts[:, i, 0], Ts[:, i, 1], Ts[:, i, col] = -1.0, -s * l_v, 1.0
+    np.testing.assert_array_equal(A[:, 0:4, 6:], Tp)
+    np.testing.assert_array_equal(A[:, 4:6, 6:], Ts)
+    assert not A[:, :6, :6].any() and not B[:, 4:6].any() and not B[:, 0:4, 4:].any()
+    np.testing.assert_array_equal(B[:, 0:4, 0:4].view(np.int64), np.broadcast_to(-np.eye(4), (P, 4, 4)).view(np.int64))
+    R = {name: r for r, name in enumerate(SIDE_VIEW_OUTPUTS)}
+    qA, qB = A[:, 6:], B[:, 6:]
+    want_C, want_D = np.zeros_like(C), np.zeros_like(D)
+    for name, s in (("acc_L", 1.0), ("acc_M", 0.0), ("acc_T", -1.0)):
+        want_C[:, R[name]] = qA[:, 0] + s * l_v[:, None] * qA[:, 1]
+        want_D[:, R[name]] = qB[:, 0] + s * l_v[:, None] * qB[:, 1]
+    for i in range(2):
+        want_C[:, R[f"zD{i + 1}"], 4 + i] = 1.0
+        want_C[:, R[f"zDdot{i + 1}"]] = A[:, 4 + i]
+        want_C[:, R[f"zDddot{i + 1}"]] = np.einsum("pk,pkn->pn", Ts[:, i], qA)
+        want_D[:, R[f"zDddot{i + 1}"]] = np.einsum("pk,pkm->pm", Ts[:, i], qB)
+        want_C[:, R[f"Fk{i + 1}"]] = k0[:, None] * np.eye(12)[4 + i] + c0[:, None] * A[:, 4 + i]
+    for j in range(4):
+        want_C[:, R[f"ep{j + 1}"], j] = 1.0
+        want_C[:, R[f"epdot{j + 1}"]] = A[:, j]
+        want_D[:, R[f"epdot{j + 1}"]] = B[:, j]
+    for name, s in (("vel_L", 1.0), ("vel_T", -1.0)):
+        want_C[:, R[name], 6], want_C[:, R[name], 7] = 1.0, s * l_v
+    for k, coord in enumerate(COORDS):
+        want_C[:, R[f"{coord}_dot"], 6 + k] = 1.0
+    np.testing.assert_array_equal(C.view(np.int64), want_C.view(np.int64))
+    np.testing.assert_array_equal(D.view(np.int64), want_D.view(np.int64))
