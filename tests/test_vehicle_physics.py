@@ -306,18 +306,24 @@ def test_parallel_inerter_indices_equal_damped_stiff_bush_network():
         assert r[col] == pytest.approx(ref[col], rel=1e-3), col
 
 
+def _vehicle_population(rng, P: int, varied=()):
+    """The reference vehicle for ``P`` designs, the ``varied`` values up to 20 % apart, and a static
+    stiffness and direct damping per design."""
+    from railopt.vehicle import VEHICLE_KEYS
+    p = {k: np.full(P, float(VEHICLE[k])) for k in VEHICLE_KEYS if k in VEHICLE}
+    for k in varied:
+        p[k] = p[k] * (1 + 0.2 * rng.random(P))
+    return p, 1e5 * (1 + rng.random(P)), 1e4 * (1 + rng.random(P))
+
+
 @pytest.mark.parametrize("shared", [True, False])
 def test_side_view_of_a_population_is_that_of_each_design_alone(shared):
     """Bit for bit, whether the mass matrix is formed once for the population (the same vehicle and direct
     inertance in every design) or design by design (vehicle values that differ)."""
-    from railopt.vehicle import VEHICLE_KEYS, side_view
+    from railopt.vehicle import side_view
     rng = np.random.default_rng(8)
     P = 5
-    p = {k: np.full(P, float(VEHICLE[k])) for k in VEHICLE_KEYS if k in VEHICLE}
-    if not shared:
-        for k in ("m_v", "l_v", "c_p"):
-            p[k] = p[k] * (1 + 0.2 * rng.random(P))
-    k0, c0 = 1e5 * (1 + rng.random(P)), 1e4 * (1 + rng.random(P))
+    p, k0, c0 = _vehicle_population(rng, P, () if shared else ("m_v", "l_v", "c_p"))
     b0 = np.full(P, 250.0) if shared else 250.0 * rng.random(P)
     whole = side_view(p, k0, c0, b0)
     for d in range(P):
@@ -331,14 +337,9 @@ def test_side_view_outputs_are_the_numpy_rows_of_its_state_equations(shared):
     """The compiled assembly against NumPy on whole arrays: the geometry blocks and -I_4 of A and B by hand,
     then every output row from A and B (accelerations at L/M/T, z_D'' = T_s q'', F_k = k0 z_D + c0 z_D'),
     bit for bit."""
-    from railopt.vehicle import COORDS, SIDE_VIEW_OUTPUTS, VEHICLE_KEYS, side_view
-    rng = np.random.default_rng(9)
+    from railopt.vehicle import COORDS, SIDE_VIEW_OUTPUTS, side_view
     P = 4
-    p = {k: np.full(P, float(VEHICLE[k])) for k in VEHICLE_KEYS if k in VEHICLE}
-    if not shared:
-        for k in ("l_v", "l_b", "k_p"):
-            p[k] = p[k] * (1 + 0.2 * rng.random(P))
-    k0, c0 = 1e5 * (1 + rng.random(P)), 1e4 * (1 + rng.random(P))
+    p, k0, c0 = _vehicle_population(np.random.default_rng(9), P, () if shared else ("l_v", "l_b", "k_p"))
     sv = side_view(p, k0, c0, np.full(P, 120.0))
     A, B, C, D = sv.A, sv.B, sv.C, sv.D
     l_v, l_b = p["l_v"], p["l_b"]
