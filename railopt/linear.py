@@ -312,9 +312,15 @@ def nonzero_column_mask(flat):
 
 
 @njit(cache=True, nogil=True)
+def maximum(a, b):
+    """``np.maximum(a, b)`` of two numbers, compiled: NaN if either is NaN (the first one), ``a`` on a tie."""
+    return a if (a >= b or a != a) else b
+
+
+@njit(cache=True, nogil=True)
 def _nonzero_columns(flat):
     """The columns of ``flat`` (rows, k) that are non-zero in any row (:func:`nonzero_column_mask`), gathered,
-    and their indices; compiled, as a leaf costs some ten NumPy calls otherwise."""
+    and their indices (the leaves of a connect, :func:`_gather`)."""
     rows, k = flat.shape
     keep = nonzero_column_mask(flat)
     count = 0

@@ -31,7 +31,7 @@ from typing import Mapping
 import numpy as np
 from numba import njit
 
-from .linear import SSBatch, nonzero_column_mask
+from .linear import SSBatch, maximum, nonzero_column_mask
 
 __all__ = [
     "Element", "Series", "Parallel", "parse_network", "admittance_poly", "admittance",
@@ -268,28 +268,14 @@ def _rescale(num, den):
     R = max(num.shape[0], den.shape[0])
     sn, sd = np.empty((R, num.shape[1])), np.empty((R, den.shape[1]))
     for p in range(R):
-        rn, rd = num[min(p, num.shape[0] - 1)], den[min(p, den.shape[0] - 1)]
-        mn, md = _row_max(rn), _row_max(rd)
-        e = np.floor(np.log2(mn if (mn >= md or mn != mn) else md))
+        i, j = min(p, num.shape[0] - 1), min(p, den.shape[0] - 1)
+        e = np.floor(np.log2(maximum(_abs_max_c(num[i:i + 1]), _abs_max_c(den[j:j + 1]))))
         scale = np.exp2(-(e if np.isfinite(e) else 0.0))
-        for i in range(rn.shape[0]):
-            sn[p, i] = rn[i] * scale
-        for i in range(rd.shape[0]):
-            sd[p, i] = rd[i] * scale
+        for k in range(num.shape[1]):
+            sn[p, k] = num[i, k] * scale
+        for k in range(den.shape[1]):
+            sd[p, k] = den[j, k] * scale
     return sn, sd
-
-
-@njit(cache=True, nogil=True)
-def _row_max(row):
-    """``np.abs(row).max()``: NaN if any is NaN."""
-    big = abs(row[0])
-    for x in row[1:]:
-        x = abs(x)
-        if x != x:
-            return x
-        if x > big:
-            big = x
-    return big
 
 
 #: instructions of an admittance program (:func:`_program`, :func:`_run_program`)
@@ -329,27 +315,22 @@ def _program(tree):
         for p in node.parts:
             if isinstance(p, Element):
                 groups.setdefault(p.kind, []).append(p.name)
-        pending, placed, count = [], set(), 0
+        parts = []                    # sub-networks, and each kind's group where its first element was
         for p in node.parts:
             if not isinstance(p, Element):
-                pending.append(p)
-                count += 1
-                continue
-            if p.kind in placed:
-                continue
-            placed.add(p.kind)
-            pending.append(groups[p.kind])
-            count += 1
-        for part in pending:
-            if isinstance(part, list) and len(part) > 1:
-                merged[0] += 1
-                code.extend((_MERGE, par, -merged[0], len(part), *(slot(n) for n in part)))
-                code.extend((_ELEM, _KINDS.index(_KIND[part[0][0]]), -merged[0]))
-            elif isinstance(part, list):
-                code.extend((_ELEM, _KINDS.index(_KIND[part[0][0]]), slot(part[0])))
-            else:
+                parts.append(p)
+            elif groups[p.kind][0] == p.name:
+                parts.append((p.kind, groups[p.kind]))
+        for part in parts:
+            if not isinstance(part, tuple):
                 visit(part)
-        code.extend((_NODE, par, count))
+                continue
+            kind, group = part
+            if len(group) > 1:
+                merged[0] += 1
+                code.extend((_MERGE, par, -merged[0], len(group), *(slot(n) for n in group)))
+            code.extend((_ELEM, _KINDS.index(kind), -merged[0] if len(group) > 1 else slot(group[0])))
+        code.extend((_NODE, par, len(parts)))
 
     visit(tree)
     n = len(names)           # merged slots after the elements' own

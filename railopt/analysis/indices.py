@@ -31,6 +31,7 @@ try:                                        # pandas >= 3: a frame from its bloc
 except ImportError:                         # pragma: no cover - pandas 2
     create_dataframe_from_blocks = None
 
+from ..linear import maximum
 from ..vocabulary import G, INDEX_COLUMNS, SE_COLUMNS
 
 __all__ = ["G", "INDEX_COLUMNS", "SE_COLUMNS", "STOCHASTIC_OUTPUTS", "GRADIENT_OUTPUTS", "COVARIANCE_PAIRS", "indices_from_stats",
@@ -89,12 +90,6 @@ def indices_from_stats(Y: np.ndarray, peak: np.ndarray, c_p: np.ndarray, ok: np.
 
 
 @njit(cache=True, nogil=True)
-def _max(a, b):
-    """``np.maximum(a, b)``: NaN if either is NaN (the first one), ``a`` on a tie."""
-    return a if (a >= b or a != a) else b
-
-
-@njit(cache=True, nogil=True)
 def _index_rows(Y, peak, c_p, ok, iy, ig, col, M):
     """The formulas of :func:`indices_from_stats` (its Notes), design by design, into ``M[col[k], d]``;
     NaN in every column of a design that is not ``ok``.
@@ -114,7 +109,7 @@ def _index_rows(Y, peak, c_p, ok, iy, ig, col, M):
             continue
         for k in range(9):
             v = Y[d, iy[k], iy[k]]
-            s[k] = math.sqrt(_max(v, 0.0))
+            s[k] = math.sqrt(maximum(v, 0.0))
         j1 = (100 * s[0] / G, 100 * s[1] / G, 100 * s[2] / G)          # Eq. 3.100
         D1, D2 = peak[d, ig[0]] + 3 * s[3], peak[d, ig[1]] + 3 * s[4]    # Eq. 3.104
         Fc1, Fc2 = peak[d, ig[2]] + 3 * s[5], peak[d, ig[3]] + 3 * s[6]  # Eq. 3.107
@@ -122,9 +117,9 @@ def _index_rows(Y, peak, c_p, ok, iy, ig, col, M):
         pp = 0.0 + Y[d, iy[13], iy[13]]                # E[e'_p1^2] + ... + E[e'_p4^2]
         for k in range(14, 17):
             pp = pp + Y[d, iy[k], iy[k]]
-        r = (j1[0], j1[1], j1[2], _max(_max(j1[0], j1[1]), j1[2]),
-             100 * _max(D1, D2),
-             _max(Fc1, Fc2) / 1e3, _max(Fc1, Fc2) / 1e3, _max(Fa1, Fa2) / 1e3,
+        r = (j1[0], j1[1], j1[2], maximum(maximum(j1[0], j1[1]), j1[2]),
+             100 * maximum(D1, D2),
+             maximum(Fc1, Fc2) / 1e3, maximum(Fc1, Fc2) / 1e3, maximum(Fa1, Fa2) / 1e3,
              Y[d, iy[7], iy[9]] + Y[d, iy[8], iy[10]],   # J4 = E[F_a1 z'_D1] + E[F_a2 z'_D2]   (Eq. 3.114)
              Y[d, iy[11], iy[9]] + Y[d, iy[12], iy[10]],  # P_s = E[F_s1 z'_D1] + E[F_s2 z'_D2]
              c_p[d] * pp,
@@ -182,7 +177,7 @@ def sampling_errors(df: pd.DataFrame, Y: np.ndarray, batches: np.ndarray, ok: np
         batches[:, :, p + COVARIANCE_PAIRS.index(("Fa2", "zDdot2"))]
     b = np.concatenate([batches, j4[:, :, None]], axis=2)
     se = b.std(axis=1, ddof=1) / np.sqrt(b.shape[1])
-    ix = {nm: i for i, nm in enumerate(STOCHASTIC_OUTPUTS)}
+    ix = _IX
     for pos in "LMT":
         var = np.diagonal(Y, axis1=1, axis2=2)[:, ix[f"acc_{pos}"]]
         with np.errstate(divide="ignore", invalid="ignore"):
