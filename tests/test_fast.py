@@ -429,6 +429,38 @@ def test_unstable_designs_are_infeasible_not_errors():
     assert max_rel(fast, ref) < TOL
 
 
+def test_designs_not_computed_hold_inf_and_nan_and_zero_rows_a_zero_peak(monkeypatch):
+    """fast_stats' contract on a mixed batch (unstable designs, and an asymmetric one on the full model):
+    where ``info`` is not OK every covariance is inf and every peak NaN (also for solutions the guard
+    rejects after computing them); elsewhere a gradient output whose row is zero in every design (the
+    actuator forces of a passive layout) has peak 0, a repeated output the same peak, and the others
+    the reference route's."""
+    st = load_study(CONFIGS / "passive_s2.yaml")
+    v = st.design_values(random_designs(st, 10, 6))
+    v["c_r"] = np.where(np.arange(10) % 3 == 0, -3e5, 9.6e4)
+    cl = build(v, st.config)
+    A = cl.sys.A.copy()
+    A[4, :, cl.sys.states.index("b2_sec_x0")] *= 1.01        # design 4: the two ends differ
+    sys = SSBatch(A, cl.sys.B, cl.sys.C, cl.sys.D, cl.sys.states, cl.sys.inputs, cl.sys.outputs)
+    tau = evaluator._tau(cl)
+    outs = GRADIENT_OUTPUTS + ["zD1"]
+    Y, pk, info = fe.fast_stats(sys, st.config.track, tau, STOCHASTIC_OUTPUTS, outs)
+    assert fe.last_run["full"] >= 1 and fe.last_run["decoupled"] >= 1
+    bad = info != kernels.OK
+    assert bad.sum() >= 3 and (info[bad] == kernels.UNSTABLE).all()
+    assert np.isposinf(Y[bad]).all() and np.isnan(pk[bad]).all()
+    assert np.isfinite(Y[~bad]).all() and np.isfinite(pk[~bad]).all()
+    zero = [o for o in ("Fc1", "Fc2", "Fa1", "Fa2")]
+    assert (pk[~bad][:, [outs.index(o) for o in zero]] == 0).all()
+    assert (pk[:, -1][~bad] == pk[:, outs.index("zD1")][~bad]).all()
+    Yr, pr, okr = reference_stats(sys, st.config.track, tau)
+    assert (okr == ~bad).all()
+    assert np.abs(pk[~bad][:, :2] - pr[okr][:, :2]).max() <= 1e-9 * np.abs(pr[okr][:, :2]).max()
+    monkeypatch.setattr(fe, "RESIDUAL_TOL", -1.0)                # every solution computed, then rejected
+    Y, pk, info = fe.fast_stats(sys, st.config.track, tau, STOCHASTIC_OUTPUTS, outs)
+    assert (info[~bad] == kernels.RESIDUAL).all() and np.isposinf(Y).all() and np.isnan(pk).all()
+
+
 def test_chunked_threads_equal_single_call(monkeypatch):
     """Building and evaluating in chunks on the worker threads gives the same table as one batch."""
     st = load_study(CONFIGS / "modal_s2.yaml")

@@ -198,6 +198,28 @@ def _mirror(sys: SSBatch):
     return found, mirror_residual_compiled(sys, found) <= SYMMETRY_TOL
 
 
+_GRIDS: dict = {}
+
+
+def _grid(track: Track, tau: np.ndarray) -> tuple[float, np.ndarray, bool, np.ndarray]:
+    """The gradient's time step and track accelerations (:func:`railopt.track.gradient_accel`), whether
+    every delay is a whole number of steps, and those numbers of steps; kept per acceleration array and
+    delays (the same for every generation of a study)."""
+    dt, acc = gradient_accel(track, tau)
+    key = (id(acc), tau.tobytes())
+    hit = _GRIDS.get(key)
+    if hit is not None and hit[0] is acc:
+        return dt, acc, hit[1], hit[2]
+    ratio = tau / dt
+    integral = bool(np.all(np.abs(ratio - np.round(ratio)) < 1e-9 * np.maximum(1.0, ratio)))
+    ksteps = np.round(ratio).astype(np.int64)
+    ksteps.flags.writeable = False
+    if len(_GRIDS) > 64:
+        _GRIDS.clear()
+    _GRIDS[key] = (acc, integral, ksteps)
+    return dt, acc, integral, ksteps
+
+
 _INPUTS: dict = {}
 
 
@@ -254,13 +276,10 @@ def _run(A, B, Cs, Cg, basis: Basis, track: Track, tau, dt, acc, ksteps, integra
         _parallel(kernels.phase_gradient, (*zoh, acc_h, change, me, *decay, a, RECORD_TOL, dt, k_quiet, STOP_EARLY,
                                            info == kernels.OK, peaks, steps, modal),
                   P, threads, chunk=2)
-    good = info == kernels.OK
-    kind_e, kind_o = halves[0][6], (halves[1][6] if no else np.full(P, 2))
-    last_run["modal_bound"] = last_run.get("modal_bound", 0) + int(((kind_e > 0) & (kind_o > 0))[good].sum())
-    last_run["modal_steps"] = last_run.get("modal_steps", 0) + int(((kind_e == 2) & (kind_o == 2))[good].sum())
-    last_run["modal_records"] = last_run.get("modal_records", 0) + int(modal[good].sum())
-    last_run["gradient_steps"] = last_run.get("gradient_steps", 0) + int(steps.sum())
-    last_run["gradient_steps_full"] = last_run.get("gradient_steps_full", 0) + int(good.sum()) * acc.shape[0]
+    counts = kernels.route_counts(info, halves[0][6], halves[1][6], no > 0, modal, steps)
+    for name, c in zip(("modal_bound", "modal_steps", "modal_records", "gradient_steps"), counts):
+        last_run[name] = last_run.get(name, 0) + int(c)
+    last_run["gradient_steps_full"] = last_run.get("gradient_steps_full", 0) + int(counts[4]) * acc.shape[0]
     return Y, info, peaks
 
 
@@ -288,10 +307,7 @@ def fast_stats(sys: SSBatch, track: Track, tau: np.ndarray, stochastic_outputs: 
     tau = np.asarray(tau, dtype=float)
     if tau.ndim == 2:
         return _per_design_delays(sys, track, tau, stochastic_outputs, gradient_outputs, run, decouple, threads)
-    dt, acc = gradient_accel(track, tau)
-    ratio = tau / dt
-    integral = bool(np.all(np.abs(ratio - np.round(ratio)) < 1e-9 * np.maximum(1.0, ratio)))
-    ksteps = np.round(ratio).astype(np.int64)
+    dt, acc, integral, ksteps = _grid(track, tau)
     Cs = _rows(sys, stochastic_outputs)
     Cg_all = _rows(sys, gradient_outputs)
     keep, where = _unique_rows(Cg_all)
@@ -324,18 +340,11 @@ def fast_stats(sys: SSBatch, track: Track, tau: np.ndarray, stochastic_outputs: 
         sub = (lambda M: M) if whole else (lambda M: np.ascontiguousarray(M[idx]))   # no copy of all
         Ys, infos, pk = _run(sub(A), sub(B), sub(Cs), sub(Cg), basis, track, tau, dt, acc, ksteps, integral,
                              threads)
-        pk[infos != kernels.OK] = np.nan
         if whole:
             Y, info, peaks_u = Ys, infos, pk
             continue
         Y[idx] = Ys
         info[idx] = infos
         peaks_u[idx] = pk
-    peaks = np.zeros((P, len(gradient_outputs)))
-    for o, u in enumerate(where):
-        if u >= 0:
-            peaks[:, o] = peaks_u[:, u]
-    bad = info != kernels.OK
-    Y[bad] = np.inf
-    peaks[bad] = np.nan
+    peaks = kernels.spread_peaks(peaks_u, where, info)    # every output's peak (Y is inf where not OK: the kernels')
     return Y, peaks, info

@@ -65,6 +65,41 @@ OK, SCHUR_FAILED, SYLVESTER_FAILED, UNSTABLE, SKIPPED, NONFINITE, RESIDUAL = 0, 
 
 
 @njit(cache=True, nogil=True)
+def spread_peaks(peaks_u, where, info):
+    """The gradient peak of every output from those of the distinct rows (``where[o]``: its row among
+    them, -1 for a zero row: peak 0), NaN for a design not computed (``info`` not OK)."""
+    P, p = info.shape[0], where.shape[0]
+    peaks = np.zeros((P, p))
+    for d in range(P):
+        if info[d] != OK:
+            peaks[d, :] = np.nan
+            continue
+        for o in range(p):
+            if where[o] >= 0:
+                peaks[d, o] = peaks_u[d, where[o]]
+    return peaks
+
+
+@njit(cache=True, nogil=True)
+def route_counts(info, kind_e, kind_o, odd, modal, steps):
+    """Diagnostics of one kernel call: among the designs computed (``info`` OK), those bounded mode by
+    mode in both halves (stopping-data kind > 0), those stepped mode by mode in both (kind 2), their
+    records kept (``modal``); the gradient steps of all; and the number computed.  ``odd`` False: no
+    odd half (``kind_o`` not read, taken as 2)."""
+    bound = stepped = records = total = computed = 0
+    for d in range(info.shape[0]):
+        total += steps[d]
+        if info[d] != OK:
+            continue
+        ko = kind_o[d] if odd else 2
+        computed += 1
+        bound += kind_e[d] > 0 and ko > 0
+        stepped += kind_e[d] == 2 and ko == 2
+        records += modal[d]
+    return bound, stepped, records, total, computed
+
+
+@njit(cache=True, nogil=True)
 def gather_rows(C, D, idx):
     """``[C, D]`` rows ``idx`` of every design, ``(P, len(idx), n + m)``."""
     P, _, n = C.shape
