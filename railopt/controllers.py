@@ -38,7 +38,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from . import population_size
-from .linear import SSBatch, append, connect, static_gain
+from .linear import SSBatch, append, mix, static_gain
 from .networks import ParamSpec
 from .track import velocity_psd
 
@@ -145,8 +145,7 @@ def _wire(blocks, gains: dict, inputs, P) -> SSBatch:
     for i, fc in enumerate(("Fc1", "Fc2")):
         for sig, g in gains[fc].items():
             D[:, i, names.index(sig)] += g
-    mix = static_gain(D, tuple(f"mix_{n}" for n in names), ("Fc1", "Fc2"))
-    return connect(list(blocks) + [mix], {f"mix_{n}": {n: 1.0} for n in names}, list(inputs), ["Fc1", "Fc2"])
+    return mix(blocks, D, inputs, ("Fc1", "Fc2"))
 
 
 # -- skyhook family -----------------------------------------------------------------------

@@ -18,7 +18,7 @@ from typing import Mapping, Sequence
 import numpy as np
 from numba import njit
 
-__all__ = ["SSBatch", "append", "connect", "static_gain", "rename"]
+__all__ = ["SSBatch", "append", "connect", "static_gain", "rename", "mix"]
 
 
 def _names(prefix: str, n: int) -> tuple[str, ...]:
@@ -163,6 +163,95 @@ def append(*blocks: SSBatch) -> SSBatch:
                    sum((b.states for b in blocks), ()),
                    sum((b.inputs for b in blocks), ()),
                    sum((b.outputs for b in blocks), ()))
+
+
+def mix(blocks: Sequence[SSBatch], D: np.ndarray, inputs: Sequence[str], outputs: Sequence[str]) -> SSBatch:
+    """Blocks side by side whose outputs a static gain sums: ``y = D [y_1; y_2; ...]`` (``D`` of shape
+    ``(P, len(outputs), all block outputs)``), the block inputs named in ``inputs`` exposed.
+
+    The same numbers, bit for bit, as ``connect(blocks + [static_gain(D, ...)], ...)`` wiring each
+    block output to the gain.  Where each state and each exposed input reaches each output through one
+    block output (one product per entry), the result is assembled directly (:func:`_mix_direct`) with
+    the arithmetic of the connect's tape: an entry zero in every design (``-0.0`` included) is
+    ``+0.0``, any other the single product ``D[i, k] * C_k[k, j]`` (``A``, ``B``: the blocks' own);
+    otherwise by :func:`connect`.
+    """
+    app = append(*blocks)
+    P = app.size
+    D, shape = np.asarray(D, dtype=float), (P, len(outputs), len(app.outputs))
+    D = np.ascontiguousarray(D if D.shape == shape else np.broadcast_to(D, shape))
+    if all(name in app.inputs for name in inputs):
+        ext = np.array([app.inputs.index(name) for name in inputs], dtype=np.int64)
+        A, B = np.zeros(app.A.shape), np.zeros((P, app.nstates, ext.size))
+        C, Dc = np.zeros((P, len(outputs), app.nstates)), np.zeros((P, len(outputs), ext.size))
+        if _mix_direct(app.A, app.B, app.C, app.D, D, ext, A, B, C, Dc):
+            return SSBatch(A, B, C, Dc, app.states, tuple(inputs), tuple(outputs))
+    names = app.outputs
+    gain = static_gain(D, tuple(f"mix_{n}" for n in names), tuple(outputs))
+    return connect(list(blocks) + [gain], {f"mix_{n}": {n: 1.0} for n in names}, list(inputs), list(outputs))
+
+
+@njit(cache=True, nogil=True)
+def _structural(M):
+    """Entries of ``M`` (P, r, c) non-zero in some design (NaN non-zero, -0.0 zero), (r, c)."""
+    pat = np.zeros(M.shape[1:], dtype=np.bool_)
+    for d in range(M.shape[0]):
+        for i in range(M.shape[1]):
+            for j in range(M.shape[2]):
+                pat[i, j] |= M[d, i, j] != 0.0
+    return pat
+
+
+@njit(cache=True, nogil=True)
+def _single_terms(pl, pr):
+    """For each entry ``(i, j)`` of a product of patterns ``pl @ pr``, its one term ``k`` (-1: none);
+    None where an entry has more than one."""
+    k_of = np.full((pl.shape[0], pr.shape[1]), -1, dtype=np.int64)
+    for i in range(pl.shape[0]):
+        for j in range(pr.shape[1]):
+            for k in range(pl.shape[1]):
+                if pl[i, k] and pr[k, j]:
+                    if k_of[i, j] >= 0:
+                        return None
+                    k_of[i, j] = k
+    return k_of
+
+
+@njit(cache=True, nogil=True)
+def _mix_direct(A0, B0, C0, D0, Dm, ext, A, B, C, D):
+    """:func:`mix` assembled directly into ``A, B, C, D`` (zeros): False, with nothing written, where an
+    entry of the result has more than one term.  The block-diagonal ``A0, B0, C0, D0`` of the blocks;
+    ``Dm`` the gain; ``ext`` the columns of the exposed inputs."""
+    Bx = np.empty((B0.shape[0], B0.shape[1], ext.size))
+    Dx = np.empty((D0.shape[0], D0.shape[1], ext.size))
+    for d in range(B0.shape[0]):
+        for c in range(ext.size):
+            Bx[d, :, c] = B0[d, :, ext[c]]
+            Dx[d, :, c] = D0[d, :, ext[c]]
+    pm = _structural(Dm)
+    kc = _single_terms(pm, _structural(C0))
+    kd = _single_terms(pm, _structural(Dx))
+    if kc is None or kd is None:
+        return False
+    pa, pb = _structural(A0), _structural(Bx)
+    for d in range(A0.shape[0]):
+        for i in range(A0.shape[1]):
+            for j in range(A0.shape[2]):
+                if pa[i, j]:
+                    A[d, i, j] = A0[d, i, j]
+            for j in range(Bx.shape[2]):
+                if pb[i, j]:
+                    B[d, i, j] = Bx[d, i, j]
+        for i in range(C.shape[1]):
+            for j in range(C.shape[2]):
+                k = kc[i, j]
+                if k >= 0:
+                    C[d, i, j] = Dm[d, i, k] * C0[d, k, j]
+            for j in range(D.shape[2]):
+                k = kd[i, j]
+                if k >= 0:
+                    D[d, i, j] = Dm[d, i, k] * Dx[d, k, j]
+    return True
 
 
 def _loop_inverse(M: np.ndarray) -> np.ndarray:

@@ -112,3 +112,67 @@ def test_leaf_values_are_the_columns_nonzero_in_any_design(M):
     np.testing.assert_array_equal(iv, flat32[:, ic])
     e, ec = _gather([], rows)
     assert e.shape == (rows, 0) and ec.size == 0
+
+
+def _filters(rng, P, special):
+    """Two 2-state filters (one input, one output each) and a diagonal static block of two outputs without
+    states, with signed zeros, NaN, inf and entries zero in every design where ``special``."""
+    def block(n, m, p, prefix, inputs, outputs):
+        A, B = rng.normal(size=(P, n, n)), rng.normal(size=(P, n, m))
+        C, D = rng.normal(size=(P, p, n)), rng.normal(size=(P, p, m))
+        if special:
+            for M in (A, B, C, D):
+                if M.size:
+                    M[0].flat[0] = -0.0            # -0.0 in one design, non-zero in the others
+                    M[..., -1] = -0.0              # a column that is zero in every design (with -0.0)
+            if n:
+                A[-1, 0, 0], B[-1].flat[0] = np.nan, np.inf
+        return SSBatch(A, B, C, D, tuple(f"{prefix}{i}" for i in range(n)), tuple(inputs), tuple(outputs))
+    static = block(0, 2, 2, "s", ["in_c", "in_d"], ["yc", "yd"])
+    static.D[:, [0, 1], [1, 0]] = 0.0              # each input through one output of the static block
+    return [block(2, 1, 1, "f", ["in_a"], ["ya"]), block(2, 1, 1, "g", ["in_b"], ["yb"]), static]
+
+
+@pytest.mark.parametrize("P", [1, 6])
+@pytest.mark.parametrize("special", [False, True], ids=["plain", "signed-zeros-nan-inf"])
+def test_mix_equals_the_connect_of_its_gain_bit_for_bit(P, special, monkeypatch):
+    """mix(): the blocks' outputs summed by a gain, assembled directly, against connect() with the gain as a
+    block (the route it replaces), every bit of A, B, C, D; the direct route is the one taken."""
+    import railopt.linear as lin
+    from railopt.linear import mix, static_gain
+    rng = np.random.default_rng(11 + P)
+    blocks = _filters(rng, P, special)
+    names = [n for b in blocks for n in b.outputs]
+    D = rng.normal(size=(P, 2, len(names)))
+    if special:
+        D[:, 1, 0] = -0.0                          # a gain zero in every design: that path is +0.0
+        D[-1, 0, 1], blocks[1].C[-1, 0, 0] = -0.0, 1.5     # a product -0.0 (a zero gain in one design)
+        D[-1, 0, 2] = np.nan
+    inputs = ["in_b", "in_a", "in_c", "in_d"]      # exposed in another order than the blocks'
+    gain = static_gain(D, tuple(f"mix_{n}" for n in names), ("F1", "F2"))
+    want = connect(blocks + [gain], {f"mix_{n}": {n: 1.0} for n in names}, inputs, ["F1", "F2"])
+    called = []
+    monkeypatch.setattr(lin, "connect", lambda *a, **k: called.append(1) or connect(*a, **k))
+    got = mix(blocks, D, inputs, ("F1", "F2"))
+    assert not called, "one product per entry: assembled directly, not by connect"
+    assert (got.states, got.inputs, got.outputs) == (want.states, want.inputs, want.outputs)
+    for key in "ABCD":
+        a, b = getattr(got, key), getattr(want, key)
+        assert a.shape == b.shape and a.tobytes() == b.tobytes(), key
+
+
+def test_mix_with_two_terms_in_an_entry_is_the_connect():
+    """A state reaching an output through two block outputs (two products to sum): connect's own route."""
+    import railopt.linear as lin
+    from railopt.linear import mix, static_gain
+    rng = np.random.default_rng(3)
+    P = 4
+    two = SSBatch(rng.normal(size=(P, 2, 2)), rng.normal(size=(P, 2, 1)), rng.normal(size=(P, 2, 2)),
+                  rng.normal(size=(P, 2, 1)), ("x0", "x1"), ("u",), ("y0", "y1"))
+    D = rng.normal(size=(P, 1, 2))
+    gain = static_gain(D, ("mix_y0", "mix_y1"), ("F",))
+    want = connect([two, gain], {"mix_y0": {"y0": 1.0}, "mix_y1": {"y1": 1.0}}, ["u"], ["F"])
+    got = mix([two], D, ["u"], ("F",))
+    for key in "ABCD":
+        assert getattr(got, key).tobytes() == getattr(want, key).tobytes(), key
+    assert lin._single_terms(np.ones((1, 2), dtype=bool), np.ones((2, 2), dtype=bool)) is None
