@@ -290,14 +290,10 @@ class Recorder(Callback):
             hist = {f"hist_{k}": np.array(self._columns[k], dtype=float) for k in row}
             self.folder.mark_written()
             self.flush()
-            # serialised and written here, synced and renamed on the writer thread (system calls only: a thread
-            # running Python would hold the GIL against the next generation's mating)
-            try:
-                meta_json = rs.merged_json(self._meta_json, meta)
-                staged = rs.stage_write(self.folder.checkpoint, rs.checkpoint_bytes({**arrays, **hist}, meta_json))
-            except OSError as exc:
-                raise self._write_error(exc) from None
-            self._pending = _writer().submit(staged.commit)
+            # serialised here; written, synced and renamed on the writer thread (system calls, which release the
+            # GIL: a thread running much Python would hold it against the next generation's mating)
+            data = rs.checkpoint_bytes({**arrays, **hist}, rs.merged_json(self._meta_json, meta))
+            self._pending = _writer().submit(rs.atomic_write, self.folder.checkpoint, data)
             if g >= self.study.optimizer.gens:      # the last one before the progress line and the results
                 self.flush()
         if self.progress:
@@ -310,8 +306,8 @@ class Recorder(Callback):
             raise Interrupted(g)
 
     def flush(self) -> None:
-        """Wait for the checkpoint being committed (its fsync and rename run beside the next generation);
-        a failed write is a :class:`StudyError` on ``--out``."""
+        """Wait for the checkpoint being written (its write, fsync and rename run beside the next
+        generation); a failed write is a :class:`StudyError` on ``--out``."""
         pending, self._pending = self._pending, None
         if pending is None:
             return
@@ -321,7 +317,7 @@ class Recorder(Callback):
             raise self._write_error(exc) from None
 
     def _write_error(self, exc: OSError) -> StudyError:
-        """A failed checkpoint write (staging here or committing on the writer thread) as one line on ``--out``."""
+        """A failed checkpoint write (on the writer thread) as one line on ``--out``."""
         return StudyError(self.study.path, "--out", str(rundir_oserror(self.folder.out, exc, "write the checkpoint")))
 
 
