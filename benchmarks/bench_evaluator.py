@@ -282,7 +282,8 @@ def bench_compile() -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--designs", type=int, default=1000)
-    ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--reps", type=int, default=8,
+                    help="rounds of one whole-population call and four population-100 calls (best of each)")
     ap.add_argument("--seed", type=int, default=5)
     ap.add_argument("--no-run", action="store_true", help="skip the railopt run timing")
     ap.add_argument("--no-compile", action="store_true", help="skip the fresh-cache compilation timing")
