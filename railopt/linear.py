@@ -176,9 +176,10 @@ def mix(blocks: Sequence[SSBatch], D: np.ndarray, inputs: Sequence[str], outputs
     ``+0.0``, any other the single product ``D[i, k] * C_k[k, j]`` (``A``, ``B``: the blocks' own);
     otherwise by :func:`connect`.
     """
-    app = append(*blocks)
-    P = app.size
-    D, shape = np.asarray(D, dtype=float), (P, len(outputs), len(app.outputs))
+    D = np.asarray(D, dtype=float)
+    P = max([b.size for b in blocks] + [D.shape[0] if D.ndim == 3 else 1])
+    app = append(*blocks).broadcast(P)                  # blocks of one design apply to all, as in connect
+    shape = (P, len(outputs), len(app.outputs))
     D = np.ascontiguousarray(D if D.shape == shape else np.broadcast_to(D, shape))
     if all(name in app.inputs for name in inputs):
         ext = np.array([app.inputs.index(name) for name in inputs], dtype=np.int64)

@@ -161,6 +161,21 @@ def test_mix_equals_the_connect_of_its_gain_bit_for_bit(P, special, monkeypatch)
         assert a.shape == b.shape and a.tobytes() == b.tobytes(), key
 
 
+def test_mix_of_blocks_of_one_design_and_a_gain_per_design_is_the_connect():
+    """Blocks of one design and a gain of several: every design gets the blocks, as connect broadcasts them."""
+    from railopt.linear import mix, static_gain
+    blocks = _filters(np.random.default_rng(2), 1, True)
+    names = [n for b in blocks for n in b.outputs]
+    D = np.random.default_rng(4).normal(size=(3, 2, len(names)))
+    gain = static_gain(D, tuple(f"mix_{n}" for n in names), ("F1", "F2"))
+    inputs = ["in_a", "in_b", "in_c", "in_d"]
+    want = connect(blocks + [gain], {f"mix_{n}": {n: 1.0} for n in names}, inputs, ["F1", "F2"])
+    got = mix(blocks, D, inputs, ("F1", "F2"))
+    assert got.size == 3
+    for key in "ABCD":
+        assert getattr(got, key).tobytes() == getattr(want, key).tobytes(), key
+
+
 def test_mix_with_two_terms_in_an_entry_is_the_connect():
     """A state reaching an output through two block outputs (two products to sum): connect's own route."""
     import railopt.linear as lin
