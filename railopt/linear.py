@@ -76,11 +76,8 @@ class SSBatch:
         return self.A.shape[1]
 
     def finite(self) -> np.ndarray:
-        """Systems whose matrices are all finite, ``(size,)``."""
-        good = np.ones(self.size, bool)
-        for M in (self.A, self.B, self.C, self.D):
-            good &= np.isfinite(M.reshape(M.shape[0], -1)).all(axis=1)
-        return good
+        """Systems whose matrices are all finite, ``(size,)`` (compiled: :func:`_finite_rows`)."""
+        return _finite_rows(*(np.ascontiguousarray(M, dtype=float) for M in (self.A, self.B, self.C, self.D)))
 
     def input_index(self, names: Sequence[str]) -> list[int]:
         return [_index(self.inputs, nm, "input") for nm in names]
@@ -122,6 +119,20 @@ class SSBatch:
             X = np.linalg.solve(M, np.broadcast_to(self.B[k], (omega.size,) + self.B[k].shape))
             out[k] = self.C[k] @ X + self.D[k]
         return out
+
+
+@njit(cache=True, nogil=True)
+def _finite_rows(A, B, C, D):
+    """Designs whose four matrices hold only finite numbers: ``np.isfinite(M).all()`` per design."""
+    good = np.ones(A.shape[0], dtype=np.bool_)
+    for M in (A, B, C, D):
+        for d in range(M.shape[0]):
+            if good[d]:
+                for x in M[d].flat:
+                    if not np.isfinite(x):
+                        good[d] = False
+                        break
+    return good
 
 
 def _index(names: Sequence[str], name: str, kind: str) -> int:

@@ -191,3 +191,28 @@ def test_mix_with_two_terms_in_an_entry_is_the_connect():
     for key in "ABCD":
         assert getattr(got, key).tobytes() == getattr(want, key).tobytes(), key
     assert lin._single_terms(np.ones((1, 2), dtype=bool), np.ones((2, 2), dtype=bool)) is None
+
+
+def test_finite_is_numpys_isfinite_per_design():
+    """SSBatch.finite (compiled) against np.isfinite(...).all() per design: NaN or inf in each matrix in turn,
+    a block without states, a non-contiguous view and a batch of one."""
+    rng = np.random.default_rng(8)
+    P = 7
+    mats = [rng.normal(size=(P, 3, 3)), rng.normal(size=(P, 3, 2)), rng.normal(size=(P, 4, 3)), rng.normal(size=(P, 4, 2))]
+    for k, (M, bad) in enumerate(zip(mats, (np.nan, np.inf, -np.inf, np.nan))):
+        M[k + 1].flat[-1] = bad                     # design k + 1 spoiled in matrix k
+    mats[2][6, 0, 0] = np.nan
+    sys = SSBatch(*mats, ("a", "b", "c"), ("u", "v"), ("p", "q", "r", "s"))
+    want = np.ones(P, bool)
+    for M in mats:
+        want &= np.isfinite(M.reshape(P, -1)).all(axis=1)
+    assert want.tolist() == [True, False, False, False, False, True, False]
+    np.testing.assert_array_equal(sys.finite(), want)
+    view = sys.select(["v"], ["q", "s"])          # non-contiguous B, C, D
+    want_v = np.isfinite(view.A.reshape(P, -1)).all(1) & np.isfinite(view.B.reshape(P, -1)).all(1) \
+        & np.isfinite(view.C.reshape(P, -1)).all(1) & np.isfinite(view.D.reshape(P, -1)).all(1)
+    np.testing.assert_array_equal(view.finite(), want_v)
+    gain = SSBatch(np.zeros((2, 0, 0)), np.zeros((2, 0, 1)), np.zeros((2, 1, 0)), np.array([[[1.0]], [[np.inf]]]),
+                   (), ("u",), ("y",))
+    np.testing.assert_array_equal(gain.finite(), [True, False])
+    np.testing.assert_array_equal(sys.take([5]).finite(), [True])
