@@ -205,13 +205,10 @@ def mix(blocks: Sequence[SSBatch], D: np.ndarray, inputs: Sequence[str], outputs
 
 @njit(cache=True, nogil=True)
 def _structural(M):
-    """Entries of ``M`` (P, r, c) non-zero in some design (NaN non-zero, -0.0 zero), (r, c)."""
-    pat = np.zeros(M.shape[1:], dtype=np.bool_)
-    for d in range(M.shape[0]):
-        for i in range(M.shape[1]):
-            for j in range(M.shape[2]):
-                pat[i, j] |= M[d, i, j] != 0.0
-    return pat
+    """Entries of a C-ordered ``M`` (P, r, c) non-zero in some design, (r, c): :func:`nonzero_column_mask`
+    of its designs flattened (NaN non-zero, -0.0 zero)."""
+    P, r, c = M.shape
+    return nonzero_column_mask(M.reshape((P, r * c))).reshape((r, c))
 
 
 @njit(cache=True, nogil=True)

@@ -543,7 +543,7 @@ def decompose(tree, values: Mapping[str, np.ndarray], P: int | None = None, pref
         raise NetworkError(f"network {tree}: admittance grows faster than b s (not a mechanical network)")
     N = A.shape[1]
     res = SSBatch(A, B, C, np.zeros((P, 1, 1)), tuple(f"{prefix}_x{i}" for i in range(N)), ("v",), ("F",))
-    return Decomposed(k0, c0, b0, res, ok)
+    return Decomposed(k0, c0, b0, res, ok & res.finite())      # a realisation with a non-finite entry is not one
 
 
 _DOUBLE_POLE, _GROWS = 1, 2
@@ -554,8 +554,9 @@ def _split_realise(num_in, den_in, P):
     """``(status, k0, c0, b0, A, B, C, ok)`` of ``Y = num / den`` for ``P`` designs (a batch of one row
     broadcasts): the split (*) and ``Y_r`` in controllable canonical form in ``sigma = s / w0``, rescaled
     (better conditioned); ``status`` :data:`_DOUBLE_POLE` or :data:`_GROWS` where ``Y`` is not a
-    mechanical admittance; ``ok`` False where the leading coefficient vanishes or the realisation is not
-    finite.  The same IEEE operations, in the same order, as the NumPy steps::
+    mechanical admittance; ``ok`` False where the leading coefficient vanishes (:func:`decompose` also
+    marks a realisation that is not finite).  The same IEEE operations, in the same order, as the NumPy
+    steps::
 
         k0 = num[:, 0] / d1[:, 0]; rem = padd(num, -k0 * d1)        (den[:, 0] zero for every design)
         den, num = den / lead, num / lead                            (lead = den[:, -1], 1 where tiny)
@@ -624,12 +625,6 @@ def _split_realise(num_in, den_in, P):
             A[p, N - 1, i] = -(den[p, i] * pw) * w0
             C[p, 0, i] = ((num[p, i] if i < m else 0.0) * pw) * w0
         B[p, N - 1, 0] = 1.0
-        for i in range(N):                          # a realisation with a non-finite entry is not one
-            if not np.isfinite(C[p, 0, i]):
-                ok[p] = False
-            for j in range(N):
-                if not np.isfinite(A[p, i, j]):
-                    ok[p] = False
     return 0, k0, c0, b0, A, B, C, ok
 
 
