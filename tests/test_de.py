@@ -91,3 +91,51 @@ def test_refinement_gives_the_same_criteria_with_either_class(monkeypatch):
                    budget=RefineBudget(pop=16, gens=12), seed=4)
         out[flag] = (r.z.tobytes(), r.value, r.evaluations, r.stages.get("de_value"))
     assert out["1"] == out["0"]
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+@pytest.mark.parametrize("constrained", [True, False])
+def test_generations_on_the_columns_alone_end_where_pymoo_de_ends(seed, constrained, monkeypatch):
+    """Not read between generations, ColumnDE builds no individual after the first generation and ends with
+    pymoo's population (values and data), optimum and random stream."""
+    from pymoo.core.individual import Individual
+    init = np.random.default_rng(seed).random((20, 6)) * np.array([1, 1, 1, 1, 0, 0])
+    ref, new = (cls(pop_size=20, sampling=init, **SETTINGS) for cls in (DE, ColumnDE))
+    for a in (ref, new):
+        a.setup(Steps(constrained), termination=("n_gen", 25), seed=seed, verbose=False)
+    built = [0]
+    real_init = Individual.__init__
+
+    def counting(self, *args, **kwargs):
+        built[0] += 1
+        real_init(self, *args, **kwargs)
+    with fast_population_access():
+        while ref.has_next():
+            ref.next()
+        new.next()                                     # the initial generation: pymoo's own
+        monkeypatch.setattr(Individual, "__init__", counting)
+        while new.has_next():
+            new.next()
+            assert new._lazy is not None
+        monkeypatch.setattr(Individual, "__init__", real_init)
+        assert built[0] == 0, "a generation on the columns built individuals"
+        assert ref.n_iter == new.n_iter and ref.evaluator.n_eval == new.evaluator.n_eval
+        for key in ("X", "F", "G", "CV", "FEAS", "rank", "index", "n_gen", "n_iter"):
+            assert np.array_equal(ref.pop.get(key), new.pop.get(key)), key
+        assert ref.random_state.bit_generator.state == new.random_state.bit_generator.state
+        assert np.array_equal(ref.opt.get("X"), new.opt.get("X")) and len(new.opt) >= 1
+
+
+def test_groups_are_pymoos_where_is_what():
+    """The positions of each value in order of first appearance, with or without the single-value shortcut."""
+    from pymoo.util.misc import where_is_what
+
+    from railopt.optimize.de import _groups
+    same, mixed = np.array(["rand"] * 5), np.array(["rand", "best", "rand", "best", "best"])
+    ones, twos = np.ones(5, dtype=int), np.array([1, 1, 2, 1, 2])
+    for a, b in ((same, ones), (same, twos), (mixed, ones), (mixed, twos)):
+        got = _groups(zip(a, b), a, b)
+        assert got == where_is_what(zip(a, b)) and list(got) == list(where_is_what(zip(a, b)))
+    assert _groups(same, same) == {"rand": [0, 1, 2, 3, 4]} == where_is_what(same)
+    assert _groups(mixed, mixed) == where_is_what(mixed) and len(_groups(mixed, mixed)) == 2
+    assert _groups(iter(()), np.array([])) == {}

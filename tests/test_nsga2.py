@@ -201,13 +201,16 @@ def test_compiled_sbx_and_pm_equal_pymoo_bit_for_bit(seed):
         assert not np.array_equal(got, X), "nothing crossed"
         assert ra.bit_generator.state == rb.bit_generator.state
     Y = X.reshape(-1, problem.n_var)
-    for mut in (PM(), PM(eta=3, prob=1.0, prob_var=0.7)):
+    forced = PM(at_least_once=True, prob_var=0.05)                     # most rows draw no variable: one is drawn
+    for mut in (PM(), PM(eta=3, prob=1.0, prob_var=0.7), forced, PM(at_least_once=True, eta=5)):
         ra, rb = np.random.default_rng(seed), np.random.default_rng(seed)
         ref, got = mut._do(problem, Y, random_state=ra), col.pm(mut, problem, Y, rb)
         assert np.array_equal(ref, got, equal_nan=True)
         assert not np.array_equal(got, Y), "nothing mutated"
         assert np.array_equal(got[:, 2], Y[:, 2])                      # the fixed variable
         assert ra.bit_generator.state == rb.bit_generator.state
+    changed = np.mean(np.any(col.pm(forced, problem, Y, np.random.default_rng(seed)) != Y, axis=1))
+    assert changed > 0.6, "the forced variable is not mutated"         # 5 % a variable alone: about 25 % of rows
 
 
 @pytest.mark.parametrize("eps", [0.0, 1e-16, 1e-3])

@@ -49,15 +49,22 @@ def cross_sbx(X, xl, xu, eta, prob_var, prob_bin, random_state, eps=1.0e-14):
     return sbx_children(X, xl, xu, cross, sm, y1, y2, delta, power, branch, rs.random(len(y1)), _vector(prob_bin))
 
 
-def mut_pm(X, xl, xu, eta, prob, random_state):
-    """pymoo's ``mut_pm`` (not at least once): the kernels below between its draws and powers.
+def mut_pm(X, xl, xu, eta, prob, random_state, at_least_once=False):
+    """pymoo's ``mut_pm``: the kernels below between its draws and powers.
 
-    ``X`` (n, n_var); ``eta`` and ``prob`` (the per-variable probability) one per row.
+    ``X`` (n, n_var); ``eta`` and ``prob`` (the per-variable probability) one per row.  ``at_least_once``:
+    a row none of whose draws falls below ``prob`` gets one variable drawn to mutate (``mut_binomial``'s
+    ``row_at_least_once_true``: one ``integers(n_var)`` draw per such row, in row order), before the fixed
+    variables are left out; ``prob`` must then be neither NaN nor -inf.
     """
     rs, (n, n_var) = random_state, X.shape
     X, xl, xu = (np.ascontiguousarray(a, dtype=float) for a in (X, xl, xu))
-    eta = _vector(eta)
-    mask, k = pm_select(xl, xu, rs.random((n, n_var)), _vector(prob))
+    eta, prob = _vector(eta), _vector(prob)
+    r_mut = rs.random((n, n_var))
+    if at_least_once:
+        for i in np.flatnonzero(~np.any(r_mut < prob[:, None], axis=1)):
+            r_mut[i, rs.integers(n_var)] = -np.inf          # below any probability: mutated
+    mask, k = pm_select(xl, xu, r_mut, prob)
     rand = rs.random(k)
     with np.errstate(all="ignore"):
         base, expo, e = pm_val(X, xl, xu, mask, rand, eta)

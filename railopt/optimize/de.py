@@ -40,21 +40,43 @@ from . import nsga2
 __all__ = ["ColumnDE", "make_de"]
 
 
-class ColumnDE(nsga2.ColumnState, DE):
-    """Differential evolution whose generation runs on arrays (pymoo 0.6.2's draws, trials and replacements)."""
+def _groups(values, *arrays: np.ndarray) -> dict:
+    """pymoo's ``where_is_what(values)`` (the positions of each distinct value, in order of first
+    appearance); where every one of ``arrays`` (the values' components) holds a single value, without its
+    loop over the elements."""
+    if all(isinstance(a, np.ndarray) and a.ndim == 1 and len(a) and (a == a[0]).all() for a in arrays):
+        n = len(arrays[0])
+        if all(len(a) == n for a in arrays):
+            return {next(iter(values)): list(range(n))}
+    return where_is_what(values)
 
-    @staticmethod
-    def _read(pop: Population, fresh: bool = False) -> dict:
-        """:func:`railopt.optimize.nsga2.population_columns`, feasibility as a column (n x 1)."""
-        c = nsga2.population_columns(pop, fresh)
+
+class ColumnDE(nsga2.LazyColumns, DE):
+    """Differential evolution whose generation runs on arrays (pymoo 0.6.2's draws, trials and replacements).
+
+    Once initialised, :meth:`next` runs the whole generation on the columns (trials, their evaluation,
+    the improvement replacement, the fitness ranks, the optimum) and builds the ``Population`` of
+    ``Individual`` objects only when ``pop`` or ``opt`` is read (:class:`railopt.optimize.nsga2.LazyColumns`).
+    """
+
+    #: the columns kept per individual (``FEAS`` n x 1; ``rank``, ``index``, ``n_gen``, ``n_iter``: NaN where unset)
+    _KEYS = ("X", "F", "G", "H", "CV", "FEAS", "rank", "index", "n_gen", "n_iter")
+    #: what pymoo's DE keeps in ``Individual.data``
+    _DATA = ("rank", "index", "n_gen", "n_iter")
+
+    @classmethod
+    def _read(cls, pop: Population, fresh: bool = False) -> dict:
+        """The columns of ``pop``, feasibility as a column (n x 1)."""
+        c = super()._read(pop, fresh)
         c["FEAS"] = c["FEAS"][:, None]
         return c
 
     def _trials(self, X: np.ndarray, n_offsprings: int) -> np.ndarray:
-        """``Variant.do``: donors (rand/1 with bounds repair), binomial crossover, polynomial mutation."""
+        """``Variant.do``: donors (rand/1 with bounds repair), binomial crossover, polynomial mutation
+        (compiled, :func:`railopt.optimize.nsga2.pm`)."""
         v, problem, rs = self.mating, self.problem, self.random_state
         sel, n_diffs = get(v.selection, v.n_diffs, size=n_offsprings)
-        H = where_is_what(zip(sel, n_diffs))
+        H = _groups(zip(sel, n_diffs), sel, n_diffs)
         F, CR, jitter = get(v.F, v.CR, v.jitter, size=n_offsprings)
         N = len(X)
         donor = np.full((n_offsprings, problem.n_var), np.nan)
@@ -72,35 +94,39 @@ class ColumnDE(nsga2.ColumnState, DE):
                 Xp = repair_random_init(Xp, XX[0], *problem.bounds(), random_state=rs)
             donor[targets] = Xp
         trial = np.full((n_offsprings, problem.n_var), np.nan)
-        for name, K in where_is_what(get(v.crossover, size=n_offsprings)).items():
+        crossover = get(v.crossover, size=n_offsprings)
+        for name, K in _groups(crossover, crossover).items():
             if name != "bin":
                 raise NotImplementedError(name)
             M = mut_binomial(len(K), problem.n_var, CR[K], at_least_once=True, random_state=rs)
             t = np.copy(X[K])
             t[M] = donor[K][M]
             trial[K] = t
-        Xm = v.mutation._do(problem, trial, random_state=rs)
+        Xm = nsga2.pm(v.mutation, problem, trial, rs)
         m = rs.random(size=len(trial)) <= get(v.mutation.prob, size=len(trial))
         trial[m] = Xm[m]
         return trial
 
-    def _infill(self):
-        c = self._columns()
+    def _trial_rows(self, c: dict) -> tuple[np.ndarray, np.ndarray]:
+        """``DE._infill``: the trials and the row of the population each one challenges."""
         trial = self._trials(c["X"], self.n_offsprings)
         index = np.arange(len(trial))
         if self.n_offsprings < self.pop_size:
             index = self.random_state.permutation(len(trial))[: self.n_offsprings]
             trial = trial[index]
+        return trial, index
+
+    def _infill(self):
+        trial, index = self._trial_rows(self._columns())
         infills = Population.new("X", trial)
         infills.set("index", index)
         self._fresh = infills
         return infills
 
-    def _advance(self, infills=None, **kwargs):
-        assert infills is not None, "DE uses the ask-and-tell interface: infills must be provided"
-        c, o = self._columns(), self._read(infills, fresh=infills is self._fresh)
-        self._fresh = None
-        I = np.asarray(infills.get("index"), dtype=int)  # noqa: E741
+    def _replaced(self, c: dict, o: dict, I: np.ndarray) -> tuple[np.ndarray, dict]:
+        """``ImprovementReplacement`` of the rows ``I`` of ``c`` by the trials ``o`` (a trial equal to
+        another trial or to its target never replaces), then ``FitnessSurvival``'s ranks (by CV, then F):
+        which trials replaced and the new columns."""
         pF, pCV, pfe = c["F"][I], c["CV"][I], c["FEAS"][I]
         oF, oCV, ofe = o["F"], o["CV"], o["FEAS"]
         ret = np.full((len(I), 1), False)             # ImprovementReplacement._do
@@ -116,16 +142,52 @@ class ColumnDE(nsga2.ColumnState, DE):
             dup[keep[nsga2.duplicate_rows(o["X"][keep], c["X"][I], 0.0)]] = True
         ret[dup] = False
         better = ret[:, 0]
-        new = self.pop[I].copy()
-        new[better] = infills[better]
-        self.pop[I] = new
-        for k in ("X", "F", "CV", "FEAS"):
+        new = {"pop": c["pop"]}
+        for k in self._KEYS:
             col = c[k].copy()
             col[I[better]] = o[k][better]
-            c[k] = col
-        # FitnessSurvival: rank by (cv, F)
-        S = np.lexsort([c["F"][:, 0], c["CV"][:, 0]])
-        self.pop.set("rank", np.argsort(S))
+            new[k] = col
+        S = np.lexsort([new["F"][:, 0], new["CV"][:, 0]])    # FitnessSurvival: rank by (cv, F)
+        new["rank"] = np.argsort(S).astype(float)
+        return better, new
+
+    def _advance(self, infills=None, **kwargs):
+        assert infills is not None, "DE uses the ask-and-tell interface: infills must be provided"
+        c, o = self._columns(), self._read(infills, fresh=infills is self._fresh)
+        self._fresh = None
+        I = np.asarray(infills.get("index"), dtype=int)  # noqa: E741
+        better, new = self._replaced(c, o, I)
+        rows = self.pop[I].copy()
+        rows[better] = infills[better]
+        self.pop[I] = rows
+        self.pop.set("rank", new["rank"].astype(int))
+        self._cols = {**new, "pop": self.pop}
+
+    def _set_optimum(self, **kwargs):
+        """``DE._set_optimum`` (the designs of rank 0), kept as positions until ``opt`` is read."""
+        c = self._lazy
+        if c is None:
+            return super()._set_optimum(**kwargs)
+        self._opt = None
+        self._opt_at = np.flatnonzero(c["rank"] == 0)
+
+    def next(self):
+        """pymoo's ``Algorithm.next`` (infill, evaluation, advance) on the columns once initialised."""
+        if not self._on_columns():
+            return super().next()
+        c = self._columns()
+        trial, index = self._trial_rows(c)
+        n = len(trial)
+        o = {**self._evaluated(trial), "rank": np.full(n, np.nan), "index": index.astype(float),
+             "n_gen": np.full(n, float(self.n_iter)), "n_iter": np.full(n, float(self.n_iter))}
+        o["FEAS"] = o["FEAS"][:, None]
+        self.off = None
+        _, new = self._replaced(c, o, index)
+        self._pop, self._cols = None, None
+        self._lazy = {**new, "pop": None}
+        self._post_advance()
+        if self.termination.has_terminated():
+            self.finalize()
 
 
 def _defaults(alg: DE) -> bool:

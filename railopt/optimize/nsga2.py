@@ -58,7 +58,7 @@ from .. import env_off
 from ..fast import genetic
 from .population import SURVIVAL_DATA, individuals
 
-__all__ = ["ColumnState", "ColumnNSGA2", "make_nsga2", "VERIFIED_PYMOO", "tournament_winners", "fresh_violation",
+__all__ = ["ColumnState", "LazyColumns", "ColumnNSGA2", "make_nsga2", "VERIFIED_PYMOO", "tournament_winners", "fresh_violation",
            "violation", "population_columns", "duplicate_rows", "column_or_plain", "sbx", "pm"]
 
 #: pymoo versions whose NSGA-II glue this module reproduces (checked by tests/test_nsga2.py)
@@ -185,11 +185,14 @@ def sbx(cx: SBX, problem, X: np.ndarray, random_state) -> np.ndarray:
 
 
 def pm(mut: PM, problem, X: np.ndarray, random_state) -> np.ndarray:
-    """``PM._do`` (not at least once): its parameters as pymoo takes them, then
-    :func:`railopt.fast.genetic.mut_pm`."""
+    """``PM._do``: its parameters as pymoo takes them, then :func:`railopt.fast.genetic.mut_pm` (pymoo's
+    own where ``at_least_once`` meets a NaN or -inf probability, which the compiled twin does not take)."""
     n = len(X)
-    return genetic.mut_pm(X, problem.xl, problem.xu, get(mut.eta, size=n),
-                          np.ones(n) * mut.get_prob_var(problem, size=n), random_state)
+    prob = np.ones(n) * mut.get_prob_var(problem, size=n)
+    if mut.at_least_once and not np.all(prob > -np.inf):
+        return mut._do(problem, X, random_state=random_state)
+    return genetic.mut_pm(X, problem.xl, problem.xu, get(mut.eta, size=n), prob, random_state,
+                          bool(mut.at_least_once))
 
 
 class ColumnState:
@@ -209,33 +212,22 @@ class ColumnState:
         return c
 
 
-def _rows(a, n: int) -> np.ndarray:
-    """Per-individual vectors as an (n x k) float array."""
-    return np.asarray(a, float).reshape(n, -1) if n else np.zeros((0, 0))
+class LazyColumns(ColumnState):
+    """Mixin: after a generation run on the columns alone, ``pop`` and ``opt`` are kept as columns
+    (``_lazy``, with ``_opt_at`` the positions of the optimum) and become pymoo ``Population`` objects,
+    with what pymoo would have set on each individual, only when they are read.
 
-
-def _stack(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.concatenate([a, b]) if len(a) and len(b) else (b if len(b) else a)
-
-
-class ColumnNSGA2(ColumnState, NSGA2):
-    """NSGA-II whose generation runs on arrays (pymoo 0.6.2's operators, draws and survivors).
-
-    Once initialised, :meth:`next` keeps the whole generation on the columns (offspring, their
-    evaluation, survival, the optimum) and builds the ``Population`` of ``Individual`` objects only when
-    something asks for ``pop`` or ``opt``; a callback that can read :meth:`population_arrays` needs none.
+    ``_KEYS``: the columns kept per individual; ``_DATA``: those pymoo keeps in ``Individual.data``
+    (NaN in the columns where unset).
     """
 
-    #: the columns kept per individual (``rank``, ``crowding``, ``n_gen``, ``n_iter``: NaN where unset)
-    _KEYS = ("X", "F", "G", "H", "CV", "FEAS", "crowding", "rank", "n_gen", "n_iter")
-    #: the survival data pymoo keeps in ``Individual.data``
-    _DATA = SURVIVAL_DATA
+    _KEYS: tuple = ()
+    _DATA: tuple = ()
 
     def __init__(self, **kwargs):
         self._pop = self._opt = self._lazy = self._opt_at = None
         super().__init__(**kwargs)
 
-    # -- the population as columns, and as individuals only on demand ---------------------------------
     @property
     def pop(self) -> Population:
         if self._lazy is not None:
@@ -263,7 +255,8 @@ class ColumnNSGA2(ColumnState, NSGA2):
 
     @classmethod
     def _read(cls, pop: Population, fresh: bool = False) -> dict:
-        """:func:`population_columns`, ``G`` and ``H``, and the survival data (NaN where unset)."""
+        """:func:`population_columns`, ``G`` and ``H``, and the ``_DATA`` of the individuals (NaN where
+        unset)."""
         c = population_columns(pop, fresh)
         n = len(pop)
         G, H = pop.get("G", "H")
@@ -271,6 +264,48 @@ class ColumnNSGA2(ColumnState, NSGA2):
         for k in cls._DATA:
             c[k] = _float_or_nan([ind.data.get(k) for ind in pop])
         return c
+
+    def _on_columns(self) -> bool:
+        """Whether :meth:`next` may run on the columns: initialised, and nothing that reads the
+        individuals of every generation (history, archive, an evaluator callback or other values)."""
+        ev = self.evaluator
+        return (self.is_initialized and not self.save_history and self.archive is None
+                and type(ev) is Evaluator and ev.callback is None
+                and list(ev.evaluate_values_of) == ["F", "G", "H"])
+
+    def _evaluated(self, X: np.ndarray) -> dict:
+        """``X`` evaluated as pymoo's ``Evaluator.eval`` evaluates new individuals (and counted), as
+        columns: ``X``, ``F``, ``G``, ``H``, ``CV`` (n x 1) and ``FEAS`` (n,)."""
+        n = len(X)
+        out = self.problem.evaluate(X.copy(), return_values_of=self.evaluator.evaluate_values_of,
+                                    return_as_dictionary=True, algorithm=self)
+        self.evaluator.n_eval += n
+        G, H = _rows(out["G"], n), _rows(out["H"], n)
+        CV = violation(G, H)
+        return {"X": X, "F": _rows(out["F"], n), "G": G, "H": H, "CV": CV, "FEAS": CV[:, 0] <= _CV["cv_eps"]}
+
+
+def _rows(a, n: int) -> np.ndarray:
+    """Per-individual vectors as an (n x k) float array."""
+    return np.asarray(a, float).reshape(n, -1) if n else np.zeros((0, 0))
+
+
+def _stack(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.concatenate([a, b]) if len(a) and len(b) else (b if len(b) else a)
+
+
+class ColumnNSGA2(LazyColumns, NSGA2):
+    """NSGA-II whose generation runs on arrays (pymoo 0.6.2's operators, draws and survivors).
+
+    Once initialised, :meth:`next` keeps the whole generation on the columns (offspring, their
+    evaluation, survival, the optimum) and builds the ``Population`` of ``Individual`` objects only when
+    something asks for ``pop`` or ``opt``; a callback that can read :meth:`population_arrays` needs none.
+    """
+
+    #: the columns kept per individual (``rank``, ``crowding``, ``n_gen``, ``n_iter``: NaN where unset)
+    _KEYS = ("X", "F", "G", "H", "CV", "FEAS", "crowding", "rank", "n_gen", "n_iter")
+    #: the survival data pymoo keeps in ``Individual.data``
+    _DATA = SURVIVAL_DATA
 
     def population_arrays(self) -> dict | None:
         """What ``railopt.optimize.runner.population_arrays`` reads from ``pop``, from the columns
@@ -283,9 +318,8 @@ class ColumnNSGA2(ColumnState, NSGA2):
 
     @property
     def _compiled(self) -> bool:
-        """SBX with two offspring and PM without ``at_least_once``: the variants :func:`sbx` and
-        :func:`pm` compile."""
-        return self.mating.crossover.n_offsprings == 2 and not self.mating.mutation.at_least_once
+        """SBX with two offspring: the variant :func:`sbx` compiles (:func:`pm` takes every PM)."""
+        return self.mating.crossover.n_offsprings == 2
 
     # -- infill: pymoo's InfillCriterion.do + Mating._do + TournamentSelection + Crossover.do + Mutation.do
     def _mate(self, c: dict, n_offsprings: int) -> np.ndarray:
@@ -316,7 +350,7 @@ class ColumnNSGA2(ColumnState, NSGA2):
                     s = s[:cx.n_offsprings]
                 Xp[:, k] = np.copy(X[s, k])
         Xp = Xp.reshape(-1, X.shape[-1])
-        Xm = pm(mut, problem, Xp, rs) if self._compiled else mut._do(problem, Xp, random_state=rs)
+        Xm = pm(mut, problem, Xp, rs)
         m = rs.random(size=len(Xp)) <= get(mut.prob, size=len(Xp))
         Xp[m] = Xm[m]
         return Xp
@@ -435,14 +469,6 @@ class ColumnNSGA2(ColumnState, NSGA2):
         self._opt_at = np.flatnonzero(c["rank"] == 0) if c["FEAS"].any() else [int(np.argmin(c["CV"]))]
 
     # -- the generation on the columns alone ---------------------------------------------------------
-    def _on_columns(self) -> bool:
-        """Whether :meth:`next` may run on the columns: initialised, and nothing that reads the
-        individuals of every generation (history, archive, an evaluator callback or other values)."""
-        ev = self.evaluator
-        return (self.is_initialized and not self.save_history and self.archive is None
-                and type(ev) is Evaluator and ev.callback is None
-                and list(ev.evaluate_values_of) == ["F", "G", "H"])
-
     def next(self):
         """pymoo's ``Algorithm.next`` (infill, evaluation, advance) on the columns once initialised."""
         if not self._on_columns():
@@ -453,13 +479,7 @@ class ColumnNSGA2(ColumnState, NSGA2):
             self.termination.force_termination = True
             return self.advance()
         n = len(off)
-        out = self.problem.evaluate(off.copy(), return_values_of=self.evaluator.evaluate_values_of,
-                                    return_as_dictionary=True, algorithm=self)
-        self.evaluator.n_eval += n
-        G, H = _rows(out["G"], n), _rows(out["H"], n)
-        CV = violation(G, H)
-        o = {"X": off, "F": _rows(out["F"], n), "G": G, "H": H, "CV": CV, "FEAS": CV[:, 0] <= _CV["cv_eps"],
-             "crowding": np.full(n, np.nan), "rank": np.full(n, np.nan),
+        o = {**self._evaluated(off), "crowding": np.full(n, np.nan), "rank": np.full(n, np.nan),
              "n_gen": np.full(n, float(self.n_iter)), "n_iter": np.full(n, float(self.n_iter))}
         self.off = None
         keep, c, _ = self._survivors({k: _stack(c[k], o[k]) for k in self._KEYS}, self.pop_size)
