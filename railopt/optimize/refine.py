@@ -64,7 +64,7 @@ from __future__ import annotations
 import threading
 from dataclasses import dataclass, field
 from functools import partial
-from typing import Callable, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -116,8 +116,9 @@ class RefineResult:
     note: str = ""
 
 
-def components(table: pd.DataFrame, column: str) -> np.ndarray:
-    """The smooth components whose maximum is ``column`` (P x m; m = 1 when not a max-type index).
+def components(table: pd.DataFrame | Mapping[str, np.ndarray], column: str) -> np.ndarray:
+    """The smooth components whose maximum is ``column`` (P x m; m = 1 when not a max-type index), from an
+    index table or its columns by name (:func:`.problem.table_columns`).
 
     Notes
     -----
@@ -128,7 +129,7 @@ def components(table: pd.DataFrame, column: str) -> np.ndarray:
     if column == "J1sup_pct_g" and all(c in table for c in ("J1L_pct_g", "J1M_pct_g", "J1T_pct_g")):
         return _columns(table, ["J1L_pct_g", "J1M_pct_g", "J1T_pct_g"])
     if column == "J2_cm" and all(c in table for c in ("peakD1_mm", "sigmaD1_mm", "peakD2_mm", "sigmaD2_mm")):
-        d = [(table[f"peakD{i}_mm"].to_numpy(float) + 3 * table[f"sigmaD{i}_mm"].to_numpy(float)) / 10.0
+        d = [(np.asarray(table[f"peakD{i}_mm"], float) + 3 * np.asarray(table[f"sigmaD{i}_mm"], float)) / 10.0
              for i in (1, 2)]
         return np.column_stack(d)
     for name in ("J3c", "J3ac"):
@@ -139,9 +140,19 @@ def components(table: pd.DataFrame, column: str) -> np.ndarray:
     return _columns(table, [column])
 
 
-def _columns(table: pd.DataFrame, names: Sequence[str]) -> np.ndarray:
+def _columns(table: pd.DataFrame | Mapping[str, np.ndarray], names: Sequence[str]) -> np.ndarray:
     """``table[names].to_numpy(float)``, column by column (pandas 3 selects a list of columns 5x slower)."""
-    return np.column_stack([table[c].to_numpy(float) for c in names])
+    return np.column_stack([np.asarray(table[c], float) for c in names])
+
+
+def _arrays(table: pd.DataFrame) -> Mapping[str, np.ndarray] | pd.DataFrame:
+    """The columns of an index table as float arrays by name, read in one conversion (the table itself
+    where a column is not numeric)."""
+    try:
+        values = table.to_numpy(dtype=float)
+    except (TypeError, ValueError):
+        return table
+    return dict(zip(table.columns, values.T))
 
 
 class _DEProblem(Problem):
@@ -306,6 +317,7 @@ def _polish(evaluate: Evaluate, xl, xu, objective: str, bounds: Sequence[Bound],
         """Values at the centre and gradients: objective comps (m), constraint rows (each >= 0)."""
         u = x[:k]
         table, steps = st.at(u)
+        table = _arrays(table)
         ok = feasible_rows(table, [objective] + [b.column for b in bounds])
         F = components(table, objective) / fscale
         C = []
@@ -313,7 +325,7 @@ def _polish(evaluate: Evaluate, xl, xu, objective: str, bounds: Sequence[Bound],
             s = abs(b.value) if b.value != 0 else 1.0
             comp = components(table, b.column)
             C.append((b.value - comp) / s if b.kind == "max" else (comp - b.value) / s)
-        C = np.hstack(C) if C else np.zeros((len(table), 0))
+        C = np.hstack(C) if C else np.zeros((len(ok), 0))
         bad = ~ok
         if bad[0]:
             return None
@@ -348,9 +360,11 @@ def _polish(evaluate: Evaluate, xl, xu, objective: str, bounds: Sequence[Bound],
             g[:k] = p[1][0]
         return g
 
+    n_cons = (f0.size if epi else 0) + sum(components(t0, b.column).shape[1] for b in bounds)
+
     def cons(x):
         p = parts(x)
-        m = (f0.size if epi else 0) + sum(components(t0, b.column).shape[1] for b in bounds)
+        m = n_cons
         if p is None:
             return -np.ones(m)
         out = [p[2]]
@@ -360,7 +374,7 @@ def _polish(evaluate: Evaluate, xl, xu, objective: str, bounds: Sequence[Bound],
 
     def cons_jac(x):
         p = parts(x)
-        m = (f0.size if epi else 0) + sum(components(t0, b.column).shape[1] for b in bounds)
+        m = n_cons
         if p is None:
             return np.zeros((m, len(x)))
         rows = [np.hstack([p[3], np.zeros((p[3].shape[0], len(x) - k))])]
