@@ -32,7 +32,10 @@ class Steps(Problem):
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
 @pytest.mark.parametrize("constrained", [True, False])
-def test_every_generation_equals_pymoo_de(seed, constrained, monkeypatch):
+@pytest.mark.parametrize("history", [False, True])
+def test_every_generation_equals_pymoo_de(seed, constrained, history, monkeypatch):
+    """``history``: both keep pymoo's history, so ColumnDE's generation runs on its individuals (its
+    ``_infill`` and ``_advance``) instead of on the columns alone."""
     found = []
     real = nsga2.duplicate_rows
 
@@ -44,7 +47,7 @@ def test_every_generation_equals_pymoo_de(seed, constrained, monkeypatch):
     init = np.random.default_rng(seed).random((20, 6)) * np.array([1, 1, 1, 1, 0, 0])
     algs = [cls(pop_size=20, sampling=init, **SETTINGS) for cls in (DE, ColumnDE)]
     for a in algs:
-        a.setup(Steps(constrained), termination=("n_gen", 30), seed=seed, verbose=False)
+        a.setup(Steps(constrained), termination=("n_gen", 30), seed=seed, verbose=False, save_history=history)
     n_gen = infeasible_only = 0
     with fast_population_access():
         while algs[0].has_next():
@@ -52,6 +55,7 @@ def test_every_generation_equals_pymoo_de(seed, constrained, monkeypatch):
                 a.next()
             ref, new = algs
             n_gen += 1
+            assert (new._lazy is not None) == (not history and n_gen > 1), "not the generation this case runs"
             for key in ("X", "F", "CV", "rank", "index"):
                 assert np.array_equal(ref.pop.get(key), new.pop.get(key)), (n_gen, key)
             assert ref.random_state.bit_generator.state == new.random_state.bit_generator.state, n_gen
