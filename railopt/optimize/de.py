@@ -10,12 +10,20 @@ survival read ``F``, ``CV`` and feasibility and write the rank, one
 individual at a time, about 5 ms a generation at population 100.
 
 :class:`ColumnDE` runs the same generation on the columns ``X``, ``F``,
-``CV``, ``FEAS`` of the population, with pymoo's own array kernels
-(``fast_fill_random``, ``de_differential``, ``repair_random_init``,
-``mut_binomial``, ``PM._do``, ``cdist``) on the same random generator in the
-same order, so a seeded run gives pymoo's designs bit for bit
-(``tests/test_de.py``).  The population stays a pymoo ``Population``, with
-the ``rank`` and ``index`` data pymoo sets.  :func:`make_de` uses it for the
+``G``, ``H``, ``CV``, ``FEAS`` of the population and the data pymoo keeps on
+each individual (``rank``, ``index``, ``n_gen``, ``n_iter``), with pymoo's own
+array kernels (``fast_fill_random``, ``de_differential``,
+``repair_random_init``, ``mut_binomial``) and the compiled twins of its
+polynomial mutation and duplicate test (:func:`railopt.optimize.nsga2.pm`,
+:func:`railopt.optimize.nsga2.duplicate_rows`) on the same random generator
+in the same order, so a seeded run gives pymoo's designs bit for bit
+(``tests/test_de.py``).  Once initialised it builds no ``Individual``: the
+``Population`` with what pymoo would have set on each individual is built
+only when ``pop`` or ``opt`` is read (:class:`railopt.optimize.nsga2.LazyColumns`);
+a generation runs on the individuals instead where something reads them every
+generation (history, archive, an evaluator callback).  At population 101
+the glue outside the evaluator went from 3.4-4.6 ms to about 1.4 ms a generation.
+:func:`make_de` uses it for the
 pymoo versions in :data:`railopt.optimize.nsga2.VERIFIED_PYMOO` and the
 default operators of the variant, pymoo's class otherwise (or with
 ``RAILOPT_COLUMN_NSGA2=0``, which switches both).
