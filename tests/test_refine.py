@@ -1,5 +1,8 @@
 """Criterion refinement (railopt.optimize.refine) and what it feeds: criteria.csv, front.csv, run.json, --seeds."""
 import json
+import threading
+import time
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -90,6 +93,60 @@ def test_batcher_hands_an_evaluator_error_to_every_waiting_client_and_lets_them_
     b = Batcher(lambda Z: _table({"f": Z[:, 0]}), clients=2)
     b.leave()                                                   # one client gone: the other is served alone
     assert b.evaluate(np.ones((3, 1)))["f"].tolist() == [1.0, 1.0, 1.0] and b.calls == 1
+
+
+def _python_overlap(turn: bool, monkeypatch) -> tuple[int, list]:
+    """Most side-by-side tasks (two levels: three tasks, the last running two of its own) inside their
+    Python between evaluator calls at once, and the designs each task got back."""
+    from railopt.optimize import refine as rf
+    if not turn:
+        monkeypatch.setattr(rf._TURN, "take", lambda: None)
+        monkeypatch.setattr(rf._TURN, "give", lambda: False)
+    inside, most, lock = [0], [0], threading.Lock()
+
+    def busy(evaluate, tag, rounds=4):
+        got = []
+        for k in range(rounds):
+            with lock:
+                inside[0] += 1
+                most[0] = max(most[0], inside[0])
+            t0 = time.perf_counter()
+            while time.perf_counter() - t0 < 0.012:     # pure Python for longer than the GIL's switch interval
+                pass
+            with lock:
+                inside[0] -= 1
+            got.append(evaluate(np.array([[tag + k]]))["f"].tolist())
+        return got
+
+    def nested(evaluate):
+        with lock:
+            inside[0] -= 1                               # its own children run while it waits for them
+        out = rf.side_by_side(evaluate, [partial(busy, tag=20.0), partial(busy, tag=30.0)])
+        with lock:
+            inside[0] += 1
+        return out
+
+    def outer(evaluate):
+        with lock:
+            inside[0] += 1
+        try:
+            return nested(evaluate)
+        finally:
+            with lock:
+                inside[0] -= 1
+    ev = lambda Z: _table({"f": Z[:, 0]})
+    out = rf.side_by_side(ev, [partial(busy, tag=0.0), partial(busy, tag=10.0), outer])
+    return most[0], out
+
+
+def test_side_by_side_tasks_run_their_python_one_at_a_time_and_get_their_own_designs(monkeypatch):
+    """One task at a time runs Python (the turn is handed on at each wait, nested side by side too); without
+    the turn the tasks' Python overlaps, with the same designs back."""
+    most, out = _python_overlap(True, monkeypatch)
+    want = [[[t + k] for k in range(4)] for t in (0.0, 10.0)] + [[[[t + k] for k in range(4)] for t in (20.0, 30.0)]]
+    assert most == 1 and out == want
+    most_free, out_free = _python_overlap(False, monkeypatch)
+    assert most_free > 1 and out_free == want
 
 
 def test_trust_polish_walks_box_by_box_from_a_far_start_to_1e6():

@@ -578,6 +578,33 @@ def refine(evaluate: Evaluate, xl: np.ndarray, xu: np.ndarray, objective: str, h
     return RefineResult(True, z_best, row_best, f_best, counter["evaluations"], counter["calls"], stages, "")
 
 
+class _Turn:
+    """Whose turn it is to run Python among the threads of :func:`side_by_side` (and of the calls it
+    nests): one at a time, handed on when a thread waits for its batch or for its own side-by-side
+    threads.  Threads that run Python together hand the GIL back and forth at every NumPy or compiled
+    call, a cost that one thread at a time does not pay; the batches and each thread's designs are the
+    same either way."""
+
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.local = threading.local()
+
+    def take(self) -> None:
+        self.lock.acquire()
+        self.local.held = True
+
+    def give(self) -> bool:
+        """Hand the turn on if this thread has it; whether it had."""
+        if getattr(self.local, "held", False):
+            self.local.held = False
+            self.lock.release()
+            return True
+        return False
+
+
+_TURN = _Turn()
+
+
 class Batcher:
     """One evaluator call for the requests of several concurrent refinements.
 
@@ -598,11 +625,16 @@ class Batcher:
 
     def evaluate(self, Z: np.ndarray) -> pd.DataFrame:
         slot = [np.asarray(Z, float), None, None]
+        had = False
         with self.cond:
             self.pending.append(slot)
             self._flush_if_ready()
-            while slot[1] is None and slot[2] is None:
-                self.cond.wait()
+            if slot[1] is None and slot[2] is None:
+                had = _TURN.give()
+                while slot[1] is None and slot[2] is None:
+                    self.cond.wait()
+        if had:
+            _TURN.take()
         if slot[2] is not None:
             raise slot[2]
         return slot[1]
@@ -642,19 +674,28 @@ def side_by_side(evaluate: Evaluate, tasks: Sequence[Callable[[Evaluate], object
     out: list = [None] * len(tasks)
 
     def work(i: int) -> None:
+        _TURN.take()
         try:
             out[i] = tasks[i](batcher.evaluate)
         except BaseException as exc:  # noqa: BLE001 - re-raised in the caller's thread
             out[i] = exc
         finally:
-            batcher.leave()
+            try:
+                batcher.leave()
+            finally:
+                _TURN.give()
 
     threads = [threading.Thread(target=work, args=(i,), name=f"railopt-refine-{i}", daemon=True)
                for i in range(len(tasks))]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
+    had = _TURN.give()
+    try:
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        if had:
+            _TURN.take()
     for r in out:
         if isinstance(r, BaseException):
             raise r
