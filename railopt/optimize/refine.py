@@ -49,7 +49,8 @@ The result is evaluated exactly at its parameters and is labelled ``refined``.
 
 The polish starts of one criterion, and the criteria of one study
 (:func:`refine_many`), run side by side: each in its own thread, their
-evaluator calls joined into one batched call (:class:`Batcher`).  Each gets
+evaluator calls joined into one batched call (:class:`Batcher`), their Python
+run one thread at a time (:class:`_Turn`).  Each gets
 the designs it would get alone; the evaluator pays its fixed cost per call
 once and runs larger, more efficient populations.
 
@@ -663,7 +664,8 @@ class Batcher:
 
 def side_by_side(evaluate: Evaluate, tasks: Sequence[Callable[[Evaluate], object]]) -> list:
     """``[task(evaluate) for task in tasks]``, run in threads whose evaluator calls are joined
-    (:class:`Batcher`); a task may itself run tasks side by side on the evaluator it is given.
+    (:class:`Batcher`) and whose Python runs one thread at a time (:class:`_Turn`); a task may itself
+    run tasks side by side on the evaluator it is given.
 
     Each task gets what it would get alone (its designs are evaluated independently of the others in
     the batch); an error in one task is raised after all have stopped.
