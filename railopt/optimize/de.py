@@ -185,17 +185,9 @@ class ColumnDE(nsga2.LazyColumns, DE):
             return super().next()
         c = self._columns()
         trial, index = self._trial_rows(c)
-        n = len(trial)
-        o = {**self._evaluated(trial), "rank": np.full(n, np.nan), "index": index.astype(float),
-             "n_gen": np.full(n, float(self.n_iter)), "n_iter": np.full(n, float(self.n_iter))}
-        o["FEAS"] = o["FEAS"][:, None]
-        self.off = None
-        _, new = self._replaced(c, o, index)
-        self._pop, self._cols = None, None
-        self._lazy = {**new, "pop": None}
-        self._post_advance()
-        if self.termination.has_terminated():
-            self.finalize()
+        o = self._evaluated(trial)
+        o["FEAS"], o["index"] = o["FEAS"][:, None], index.astype(float)
+        self._keep(self._replaced(c, o, index)[1])
 
 
 def _defaults(alg: DE) -> bool:

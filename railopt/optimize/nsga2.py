@@ -274,15 +274,28 @@ class LazyColumns(ColumnState):
                 and list(ev.evaluate_values_of) == ["F", "G", "H"])
 
     def _evaluated(self, X: np.ndarray) -> dict:
-        """``X`` evaluated as pymoo's ``Evaluator.eval`` evaluates new individuals (and counted), as
-        columns: ``X``, ``F``, ``G``, ``H``, ``CV`` (n x 1) and ``FEAS`` (n,)."""
+        """The columns of new individuals ``X`` as pymoo's ``infill`` and ``Evaluator.eval`` leave them
+        (and counted): ``X``, ``F``, ``G``, ``H``, ``CV`` (n x 1), ``FEAS`` (n,), and the ``_DATA``
+        unset (NaN) but ``n_gen`` and ``n_iter``, this generation."""
         n = len(X)
         out = self.problem.evaluate(X.copy(), return_values_of=self.evaluator.evaluate_values_of,
                                     return_as_dictionary=True, algorithm=self)
         self.evaluator.n_eval += n
         G, H = _rows(out["G"], n), _rows(out["H"], n)
         CV = violation(G, H)
-        return {"X": X, "F": _rows(out["F"], n), "G": G, "H": H, "CV": CV, "FEAS": CV[:, 0] <= _CV["cv_eps"]}
+        o = {"X": X, "F": _rows(out["F"], n), "G": G, "H": H, "CV": CV, "FEAS": CV[:, 0] <= _CV["cv_eps"]}
+        for k in self._DATA:
+            o[k] = np.full(n, float(self.n_iter) if k in ("n_gen", "n_iter") else np.nan)
+        return o
+
+    def _keep(self, cols: dict) -> None:
+        """The end of a generation run on the columns alone (pymoo's ``advance`` after ``_advance``):
+        ``cols`` the population from now on, then ``_post_advance`` and, once terminated, ``finalize``."""
+        self.off = None
+        self._pop, self._cols, self._lazy = None, None, {**cols, "pop": None}
+        self._post_advance()
+        if self.termination.has_terminated():
+            self.finalize()
 
 
 def _rows(a, n: int) -> np.ndarray:
@@ -478,16 +491,9 @@ class ColumnNSGA2(LazyColumns, NSGA2):
         if len(off) == 0:
             self.termination.force_termination = True
             return self.advance()
-        n = len(off)
-        o = {**self._evaluated(off), "crowding": np.full(n, np.nan), "rank": np.full(n, np.nan),
-             "n_gen": np.full(n, float(self.n_iter)), "n_iter": np.full(n, float(self.n_iter))}
-        self.off = None
+        o = self._evaluated(off)
         keep, c, _ = self._survivors({k: _stack(c[k], o[k]) for k in self._KEYS}, self.pop_size)
-        self._pop, self._cols = None, None
-        self._lazy = {"pop": None, **{k: c[k][keep] for k in self._KEYS}}
-        self._post_advance()
-        if self.termination.has_terminated():
-            self.finalize()
+        self._keep({k: c[k][keep] for k in self._KEYS})
 
 
 def _defaults(alg: NSGA2) -> bool:
