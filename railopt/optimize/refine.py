@@ -146,16 +146,6 @@ def _columns(table: pd.DataFrame | Mapping[str, np.ndarray], names: Sequence[str
     return np.column_stack([np.asarray(table[c], float) for c in names])
 
 
-def _arrays(table: pd.DataFrame) -> Mapping[str, np.ndarray] | pd.DataFrame:
-    """The columns of an index table as float arrays by name, read in one conversion (the table itself
-    where a column is not numeric)."""
-    try:
-        values = table.to_numpy(dtype=float)
-    except (TypeError, ValueError):
-        return table
-    return dict(zip(table.columns, values.T))
-
-
 class _DEProblem(Problem):
     """pymoo view of a criterion problem: one objective, the bounds as ``G <= 0``."""
 
@@ -318,7 +308,7 @@ def _polish(evaluate: Evaluate, xl, xu, objective: str, bounds: Sequence[Bound],
         """Values at the centre and gradients: objective comps (m), constraint rows (each >= 0)."""
         u = x[:k]
         table, steps = st.at(u)
-        table = _arrays(table)
+        table = table_columns(table, table.columns)              # one conversion, then arrays by name
         ok = feasible_rows(table, [objective] + [b.column for b in bounds])
         F = components(table, objective) / fscale
         C = []
