@@ -7,6 +7,7 @@ an unmet criterion leaves empty cells and says why in its ``note`` column.
 """
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import itertools
@@ -24,7 +25,7 @@ import yaml
 
 __all__ = ["atomic_write", "write_text", "write_csv", "write_json", "write_yaml", "save_checkpoint", "checkpoint_bytes",
            "load_checkpoint", "json_safe", "CHECKPOINT", "CheckpointError", "csv_bytes", "checkpoint_digest", "yaml_bytes",
-           "MAX_CHECKPOINT_BYTES", "npz_bytes", "npy_bytes", "stage_write", "StagedWrite", "merged_json"]
+           "MAX_CHECKPOINT_BYTES", "npz_bytes", "npy_bytes", "merged_json"]
 
 CHECKPOINT = "checkpoint.npz"
 #: a checkpoint larger than this is not read (it holds a population, a few MB at most)
@@ -40,48 +41,8 @@ _TMP_NAMES = itertools.count()
 
 def atomic_write(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file of the same folder (created exclusively,
-    with the mode the umask gives a new file), ``fsync`` and ``os.replace``."""
-    return stage_write(path, data).commit()
-
-
-class StagedWrite:
-    """``data`` written to a temporary file beside ``path`` (:func:`stage_write`), not yet synced or
-    renamed: :meth:`commit` does both (it may run on another thread: only system calls, which release
-    the GIL), :meth:`discard` removes the temporary file."""
-
-    __slots__ = ("path", "tmp", "fd")
-
-    def __init__(self, path: Path, tmp: Path, fd: int):
-        self.path, self.tmp, self.fd = path, tmp, fd
-
-    def commit(self) -> Path:
-        try:
-            try:
-                os.fsync(self.fd)
-            finally:
-                os.close(self.fd)
-            os.replace(self.tmp, self.path)
-        except BaseException:
-            self._unlink()
-            raise
-        return self.path
-
-    def discard(self) -> None:
-        try:
-            os.close(self.fd)
-        except OSError:
-            pass
-        self._unlink()
-
-    def _unlink(self) -> None:
-        try:
-            os.unlink(self.tmp)
-        except FileNotFoundError:
-            pass
-
-
-def stage_write(path: str | Path, data: bytes) -> StagedWrite:
-    """The first half of :func:`atomic_write`: ``data`` in a new temporary file of ``path``'s folder."""
+    with the mode the umask gives a new file), ``fsync`` and ``os.replace``; on any failure the
+    temporary file is removed and the error raised."""
     path = Path(path)
     made = False
     while True:
@@ -96,15 +57,23 @@ def stage_write(path: str | Path, data: bytes) -> StagedWrite:
                 raise
             path.parent.mkdir(parents=True, exist_ok=True)
             made = True
-    staged = StagedWrite(path, tmp, fd)
     try:
-        view = memoryview(data)
-        while view:
-            view = view[os.write(fd, view):]
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view):]
+            os.fsync(fd)
+        except BaseException:
+            with contextlib.suppress(OSError):
+                os.close(fd)
+            raise
+        os.close(fd)
+        os.replace(tmp, path)
     except BaseException:
-        staged.discard()
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
         raise
-    return staged
+    return path
 
 
 def write_text(path: str | Path, text: str) -> Path:
