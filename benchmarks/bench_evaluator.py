@@ -19,8 +19,10 @@ and prints designs/s, their ratio, the largest relative difference of every
 index between the two routes, the fraction of the flop-count limit (34 n^3
 per Bartels–Stewart solve at the full state count n, at the dgemm rate this
 machine reaches in the same run), the wall time of a full ``railopt run
-configs/modal_s4.yaml`` at its shipped settings (references present), without and
-with the criterion refinement, with the share spent outside the evaluator, the evaluator's throughput at population 100 against
+configs/modal_s4.yaml`` at its shipped settings (references present), without (three runs, each timed between
+two population-1000 timings, so that the evaluator's throughput inside the run is given against the population-1000
+throughput of the same minutes) and with the criterion refinement, with the share spent outside the evaluator, the
+evaluator's throughput at population 100 against
 population 1000 (the two timed in turns, four population-100 calls after each population-1000 one, so that a
 host whose speed drifts within minutes slows both alike), the first-run kernel compilation in a fresh numba cache
 (a subprocess with ``NUMBA_CACHE_DIR`` in a temporary folder) and the time to
@@ -52,7 +54,7 @@ import scipy.signal as ssig
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from railopt import evaluator  # noqa: E402
+from railopt import evaluator, population_size  # noqa: E402
 from railopt.analysis import indices  # noqa: E402
 from railopt.analysis.gradient import refine_peak  # noqa: E402
 from railopt.study import load_study, random_designs  # noqa: E402
@@ -152,20 +154,26 @@ def dgemm_rate(threads: int, size: int = 1200, reps: int = 3) -> float:
 
 
 def time_fast(study, X, reps: int, small: int, small_reps: int = 4):
-    """Best and median wall time of the whole population and best of its first ``small`` designs, taken in
-    turns (each round: the population once, then ``small_reps`` small calls), so that both see the same
-    machine on a host whose speed drifts within minutes."""
+    """The whole population and its first ``small`` designs timed in turns (each round: the population
+    once, then ``small_reps`` small calls), so that both see the same machine on a host whose speed
+    drifts within minutes.  Returns the last index table, the best and median whole-population times,
+    the median small-call time and the median over the rounds of each round's small-population
+    throughput (its median call) over its whole-population throughput: typical calls on both sides,
+    where a best of 32 small calls against a best of 8 whole ones would favour the small."""
     values, part = study.design_values(X), study.design_values(X[:small])
-    times, small_times = [], []
+    times, small_times, ratios = [], [], []
     for _ in range(reps):
         t0 = time.perf_counter()
         df = evaluator.evaluate(values, study.config)
         times.append(time.perf_counter() - t0)
+        round_times = []
         for _ in range(small_reps):
             t0 = time.perf_counter()
             evaluator.evaluate(part, study.config)
-            small_times.append(time.perf_counter() - t0)
-    return df, min(times), statistics.median(times), min(small_times)
+            round_times.append(time.perf_counter() - t0)
+        small_times += round_times
+        ratios.append((small / statistics.median(round_times)) / (len(X) / times[-1]))
+    return df, min(times), statistics.median(times), statistics.median(small_times), statistics.median(ratios)
 
 
 def bench_study(name: str, fallback: str, designs: int, reps: int, seed: int, peak: float) -> dict:
@@ -183,7 +191,7 @@ def bench_study(name: str, fallback: str, designs: int, reps: int, seed: int, pe
     naive = naive_route(study, X)
     t_naive = time.perf_counter() - t0
     small = min(100, designs)                                           # population 100, as in railopt run
-    fast, t_fast, t_fast_med, t_small = time_fast(study, X, reps, small)
+    fast, t_fast, t_fast_med, t_small, small_ratio = time_fast(study, X, reps, small)
     diff = rel_diff(fast, naive)
     cl = build(study.design_values(X), study.config)
     n = cl.sys.nstates + 4                                                 # with the track low-pass
@@ -206,13 +214,14 @@ def bench_study(name: str, fallback: str, designs: int, reps: int, seed: int, pe
     print(f"  ratio fast/naive           : {fast_dps / naive_dps:10.1f}")
     print(f"  flop-count limit           : {peak / (34 * n ** 3):10.0f} designs/s at 34 n^3 per solve "
           f"and {peak / 1e9:.1f} GFlop/s dgemm -> fraction {flop_fraction:.4f}")
-    print(f"  population {small:<16d}: {small / t_small:10.1f} designs/s  "
-          f"= {small / t_small / fast_dps:.0%} of the population-{designs} throughput")
+    print(f"  population {small:<16d}: {small / t_small:10.1f} designs/s  (median call) "
+          f"= {small_ratio:.0%} of the population-{designs} throughput (median over the {reps} rounds of "
+          f"the two timed in turn)")
     print("  max relative difference per index: " + ", ".join(f"{k} {v:.1e}" for k, v in diff.items()
                                                             if k != "stable_mismatch")
           + f"; stability mismatches {diff['stable_mismatch']}")
     return dict(name=name, ratio=fast_dps / naive_dps, fast=fast_dps, naive=naive_dps, diff=worst,
-                flop_fraction=flop_fraction, small=small / t_small)
+                flop_fraction=flop_fraction, small=small_ratio)
 
 
 def _timed_run(app, path: Path, out: Path, root: Path, extra: list[str]) -> tuple[float, float, int, str]:
@@ -230,31 +239,65 @@ def _timed_run(app, path: Path, out: Path, root: Path, extra: list[str]) -> tupl
     return wall, ev, nd, (res.output.strip().splitlines() or [""])[0]
 
 
-def bench_run(name: str = "modal_s4") -> None:
+def _population_rate(study, values, reps: int = 3) -> float:
+    """Designs/s of the evaluator on ``values`` (its median call of ``reps``)."""
+    times = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        evaluator.evaluate(values, study.config)
+        times.append(time.perf_counter() - t0)
+    return population_size(values) / statistics.median(times)
+
+
+def bench_run(name: str = "modal_s4", rounds: int = 3, designs: int = 1000, seed: int = 5) -> dict:
     """Wall time of ``railopt run`` at the shipped settings, without and with the criterion refinement, and
     the share spent outside the evaluator; its references (passive optimum, F&S0, S0) are computed first,
-    untimed, into a temporary results root, as ``make run`` finds them in ``results/`` after its first run."""
+    untimed, into a temporary results root, as ``make run`` finds them in ``results/`` after its first run.
+
+    The run without refinement is timed ``rounds`` times, each between two timings of the evaluator on
+    ``designs`` random designs: the evaluator's throughput inside the run (population 100, the designs
+    NSGA-II makes) is given against the population-1000 throughput of the same minutes (the mean of the
+    timings before and after that run), so that a host whose speed drifts within minutes slows both alike.
+    Medians over the rounds."""
     path = ROOT / "configs" / f"{name}.yaml"
     try:
         from railopt.cli import app
     except ImportError as exc:                                            # pragma: no cover
         print(f"\nrailopt run: not available ({exc})")
-        return
+        return {}
+    study = load_study(path)
+    big = study.design_values(random_designs(study, designs, seed))
+    plain, beside = [], []
     with tempfile.TemporaryDirectory(prefix="railopt-bench-") as tmp:
         root = Path(tmp)
         try:
             _timed_run(app, path, root / "warm" / name, root, ["--set", "optimizer.refine.gens=0"])  # references
-            rows = [("without refinement", _timed_run(app, path, root / "plain" / name, root,
-                                                      ["--set", "optimizer.refine.gens=0"])),
-                    ("with refinement", _timed_run(app, path, root / "refined" / name, root, []))]
+            before = _population_rate(study, big)
+            for k in range(rounds):
+                plain.append(_timed_run(app, path, root / f"plain{k}" / name, root, ["--set", "optimizer.refine.gens=0"]))
+                after = _population_rate(study, big)
+                beside.append(0.5 * (before + after))
+                before = after
+            refined = _timed_run(app, path, root / "refined" / name, root, [])
         except RuntimeError as exc:
             print(f"\nrailopt run {path.name}: failed ({exc})")
-            return
+            return {}
+    share = [(wall - ev) / wall for wall, ev, _, _ in plain]
+    inside = [nd / max(ev, 1e-9) for _, ev, nd, _ in plain]
+    ratio = [a / b for a, b in zip(inside, beside)]
+    k = int(np.argsort(share)[len(share) // 2])                           # the median run, printed in full
     print(f"\nrailopt run configs/{path.name} (shipped settings, references present):")
-    for label, (wall, ev, nd, first) in rows:
+    for label, (wall, ev, nd, _), note in (
+            ("without refinement", plain[k], f" (median of {rounds} runs; shares "
+                                             + ", ".join(f"{100 * x:.0f}" for x in share) + " %)"),
+            ("with refinement", refined, "")):
         print(f"  {label:<19s}: wall {wall:.2f} s, {nd} designs evaluated in {ev:.2f} s "
               f"({nd / max(ev, 1e-9):.0f} designs/s inside the evaluator); outside the evaluator (pymoo, criteria, "
-              f"I/O): {wall - ev:.2f} s = {100 * (wall - ev) / wall:.0f} %")
+              f"I/O): {wall - ev:.2f} s = {100 * (wall - ev) / wall:.0f} %{note}")
+    print(f"  inside the run at population 100: {statistics.median(inside):.0f} designs/s = "
+          f"{statistics.median(ratio):.0%} of the population-{designs} throughput timed beside each run "
+          f"({statistics.median(beside):.0f} designs/s; per run " + ", ".join(f"{x:.0%}" for x in ratio) + ")")
+    return {"share": statistics.median(share), "in_run": statistics.median(ratio)}
 
 
 def bench_compile() -> dict:
@@ -295,8 +338,7 @@ def main(argv=None) -> int:
     print(f"machine: {os.cpu_count()} CPUs, {THREADS} evaluator threads, load average {load[0]:.2f}; "
           f"dgemm {peak / 1e9:.1f} GFlop/s")
     results = [bench_study(name, fb, args.designs, args.reps, args.seed, peak) for name, fb in STUDIES]
-    if not args.no_run:
-        bench_run()
+    run = bench_run(seed=args.seed) if not args.no_run else {}
     if not args.no_compile:
         bench_compile()
     load = os.getloadavg()
@@ -304,8 +346,10 @@ def main(argv=None) -> int:
     print("targets (re-measure with `make bench` at quiet load, load average below 0.5 on this 2-CPU machine): "
           + "; ".join(f"{r['name']} >= 10000 designs/s ({r['fast']:.0f} now) and >= 60x naive ({r['ratio']:.1f}x now)"
                       for r in results)
-          + f"; population 100 >= 80 % of population 1000 ({min(r['small'] / r['fast'] for r in results):.0%} now); "
-          "index differences <= 1e-10; first-run compilation <= 10 s")
+          + f"; population 100 >= 80 % of population 1000 ({min(r['small'] for r in results):.0%} now"
+          + (f", {run['in_run']:.0%} inside the run" if run else "") + "); "
+          + (f"outside the evaluator <= 15 % of a run without refinement ({100 * run['share']:.0f} % now); " if run else "")
+          + "index differences <= 1e-10; first-run compilation <= 10 s")
     r = results[0]
     print(f"bench: ratio={r['ratio']:.1f} fast_designs_per_s={r['fast']:.0f} naive_designs_per_s={r['naive']:.1f} "
           f"max_rel_diff={max(x['diff'] for x in results):.1e} flop_fraction={r['flop_fraction']:.4f}")
