@@ -355,9 +355,8 @@ def _polish(evaluate: Evaluate, xl, xu, objective: str, bounds: Sequence[Bound],
 
     def cons(x):
         p = parts(x)
-        m = n_cons
         if p is None:
-            return -np.ones(m)
+            return -np.ones(n_cons)
         out = [p[2]]
         if epi:
             out.insert(0, x[k] - p[0])
@@ -365,9 +364,8 @@ def _polish(evaluate: Evaluate, xl, xu, objective: str, bounds: Sequence[Bound],
 
     def cons_jac(x):
         p = parts(x)
-        m = n_cons
         if p is None:
-            return np.zeros((m, len(x)))
+            return np.zeros((n_cons, len(x)))
         rows = [np.hstack([p[3], np.zeros((p[3].shape[0], len(x) - k))])]
         if epi:
             J = np.zeros((f0.size, len(x)))
