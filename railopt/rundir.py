@@ -38,11 +38,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
 
+from .results import CHECKPOINT
+
 __all__ = ["RunFolder", "RunFolderError", "recover", "verify", "oserror", "is_run_folder", "RESULT_FILES", "LOCK", "KILL_COMMIT_ENV",
            "new_run_id", "file_digest"]
 
 LOCK = ".railopt.lock"
-CHECKPOINT = "checkpoint.npz"
 RUN_JSON = "run.json"
 #: the files a committed run consists of (run.json is renamed last); the checkpoint carries the run id itself
 RESULT_FILES = ("front.csv", "criteria.csv", "history.csv", "study.resolved.yaml", RUN_JSON)
@@ -91,18 +92,14 @@ def _read_run_json(out: Path) -> dict | None:
 
 
 def _checkpoint_run_id(out: Path) -> tuple[bool, str | None]:
-    """(a checkpoint exists, its run id) — the id is read from the meta record without loading arrays."""
+    """(a checkpoint exists, its run id) — the id is read from the journal's meta record alone."""
     p = out / CHECKPOINT
     if not p.exists():
         return False, None
-    try:
-        import numpy as np
-        with np.load(p, allow_pickle=False) as z:
-            meta = json.loads(str(z["__meta__"]))
-        rid = meta.get("run_id") if isinstance(meta, dict) else None
-        return True, rid if isinstance(rid, str) else None
-    except Exception:  # noqa: BLE001 - an unreadable checkpoint is reported when it is loaded
-        return True, None
+    from .journal import journal_meta
+    meta = journal_meta(p)          # an unreadable checkpoint is reported when it is loaded
+    rid = meta.get("run_id") if meta else None
+    return True, rid if isinstance(rid, str) else None
 
 
 def is_run_folder(out: Path) -> bool:

@@ -15,7 +15,7 @@ from railopt.cli import app
 from railopt.evaluator import evaluate_study
 from railopt.optimize import problem as pb
 from railopt.optimize.runner import KILL_AFTER_ENV, run_study
-from railopt.results import load_checkpoint
+from railopt.journal import load_journal
 from railopt.study import load_study, with_overrides
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -162,8 +162,7 @@ def test_interrupted_and_resumed_equals_uninterrupted(tmp_path, which):
     full = run_study(make("full"), progress=False)
     part = run_study(make("part"), progress=False, stop_after=2)
     assert not part.completed and not (part.out / "front.csv").exists()
-    _, meta = load_checkpoint(part.out / "checkpoint.npz")
-    assert meta["n_gen"] == 2
+    assert len(load_journal(part.out / "checkpoint.journal").generations) == 2
     resumed = run_study(make("part"), progress=False, resume=True)
     assert resumed.info["resumed_from_generation"] == 2
     assert (full.out / "front.csv").read_bytes() == (resumed.out / "front.csv").read_bytes()
@@ -190,8 +189,7 @@ def test_killed_process_resumes_to_the_uninterrupted_front(tmp_path):
                             cwd=ROOT, timeout=120)
     assert killed.returncode == -9
     assert not (tmp_path / "k" / "front.csv").exists()
-    _, meta = load_checkpoint(tmp_path / "k" / "checkpoint.npz")
-    assert meta["n_gen"] == 2
+    assert len(load_journal(tmp_path / "k" / "checkpoint.journal").generations) == 2
     env.pop(KILL_AFTER_ENV)
     r = subprocess.run(args + ["--out", str(tmp_path / "k"), "--resume"], env=env, capture_output=True, text=True,
                        cwd=ROOT, timeout=120)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from railopt import journal as jl
 from railopt import results as rs
 from railopt import rundir
 from railopt.cli import app
@@ -57,14 +58,16 @@ def full(tmp_path_factory):
 
 
 def test_population_mixes_feasible_and_infeasible(full):
-    arrays, _ = rs.load_checkpoint(full.out / "checkpoint.npz")
-    feas = arrays["CV"][:, 0] <= 0
+    journal = jl.load_journal(full.out / "checkpoint.journal")
     h = json.loads((full.out / "run.json").read_text())
-    assert h["generations"] == 4
+    assert h["generations"] == 4 and [g.generation for g in journal.generations] == [1, 2, 3, 4]
+    assert h["evaluations"] == journal.generations[-1].n_eval == sum(len(c[0]) for g in journal.generations
+                                                                      for c in g.calls)
     # the case that crashed --resume: some designs ranked, some not
     hist = (full.out / "history.csv").read_text().splitlines()
     assert any(0 < int(r.split(",")[2]) < 16 for r in hist[1:]), hist
-    assert np.isnan(arrays["data_rank"]).any() == (~feas).any()
+    G = np.vstack([c[2] for g in journal.generations for c in g.calls])
+    assert (G.max(axis=1) > 0).any() and (G.max(axis=1) <= 0).any()
 
 
 @pytest.mark.parametrize("gen", [1, 2, 3])
@@ -73,8 +76,7 @@ def test_sigkill_after_each_generation_then_resume_gives_the_same_front(tmp_path
     r = cli(ARGS + ["--out", str(out)], env={KILL_AFTER_ENV: str(gen)})
     assert r.returncode == -9, r.stderr
     assert not (out / "front.csv").exists()
-    _, meta = rs.load_checkpoint(out / "checkpoint.npz")
-    assert meta["n_gen"] == gen
+    assert len(jl.load_journal(out / "checkpoint.journal").generations) == gen
     # a fresh run would replace the interrupted one: refused, nothing changed
     before = snapshot(out)
     r = cli(ARGS + ["--out", str(out)])
@@ -166,52 +168,65 @@ def _interrupted(tmp_path, gen=2) -> Path:
 
 
 def _rewrite(path: Path, change) -> None:
-    """Re-save a checkpoint after ``change(arrays, meta)`` with a valid hash (a deliberate alteration)."""
-    arrays, meta = rs.load_checkpoint(path)
-    change(arrays, meta)
-    rs.save_checkpoint(path, arrays, meta)
+    """Re-write a journal after ``change(meta, generations)`` with valid CRCs (a deliberate alteration)."""
+    j = jl.load_journal(path)
+    change(j.meta, j.generations)
+    path.write_bytes(jl.header_bytes(j.meta) + b"".join(jl.generation_bytes(g.generation, g.n_eval, g.elapsed_s,
+                                                                            g.calls) for g in j.generations))
 
 
-def _raw_npz(path: Path, drop: str) -> None:
-    with np.load(path, allow_pickle=False) as z:
-        members = {k: z[k] for k in z.files if k != drop}
-    with open(path, "wb") as fh:
-        np.savez(fh, **members)
+def _first_record_end(path: Path) -> int:
+    """Where the first generation's record ends (the second begins)."""
+    data = path.read_bytes()
+    at = len(jl.MAGIC)
+    for _ in range(2):
+        at += 12 + int.from_bytes(data[at + 4:at + 8], "little")
+    return at
+
+
+def _edit(gen: int, call: int, which: int, f):
+    """A change for :func:`_rewrite`: ``f`` applied to X (0), F (1) or G (2) of one call."""
+    def change(meta, gens):
+        c = list(gens[gen].calls[call])
+        c[which] = f(c[which].copy())
+        gens[gen].calls[call] = tuple(c)
+    return change
+
+
+def _set(a, where, value):
+    a[where] = value
+    return a
 
 
 DAMAGE = {
-    "truncated": lambda p: p.write_bytes(p.read_bytes()[: len(p.read_bytes()) // 2]),
     "zero_length": lambda p: p.write_bytes(b""),
-    "wrong_bytes": lambda p: p.write_bytes(p.read_bytes()[:200] + bytes(64) + p.read_bytes()[264:]),
     "text": lambda p: p.write_text("not a checkpoint\n"),
-    "missing_X": lambda p: _raw_npz(p, "X"),
-    "missing_hash": lambda p: _raw_npz(p, "__sha256__"),
-    "hash_mismatch_F": lambda p: _raw_npz_edit(p, "F", lambda a: a * 0.5),
-    "n_gen_beyond_history": lambda p: _rewrite(p, lambda a, m: m.update(n_gen=m["n_gen"] + 5)),
-    "F_overwritten": lambda p: _rewrite(p, lambda a, m: a.update(F=np.zeros_like(a["F"]))),
-    "X_nan": lambda p: _rewrite(p, lambda a, m: a["X"].__setitem__((0, 0), np.nan)),
-    "X_out_of_bounds": lambda p: _rewrite(p, lambda a, m: a["X"].__setitem__((0, 0), 99.0)),
-    "X_wrong_shape": lambda p: _rewrite(p, lambda a, m: a.update(X=a["X"][:, :2])),
-    "history_short": lambda p: _rewrite(p, lambda a, m: a.update(hist_generation=a["hist_generation"][:1])),
-    "rng_garbage": lambda p: _rewrite(p, lambda a, m: m.update(rng={"bit_generator": "nope"})),
-    "penalty_negative": lambda p: _rewrite(p, lambda a, m: m.update(penalty_J1sup=-3.0)),
-    "CV_inconsistent": lambda p: _rewrite(p, lambda a, m: a.update(CV=a["CV"] + 1.0)),
+    "truncated_in_meta": lambda p: p.write_bytes(p.read_bytes()[:len(jl.MAGIC) + 20]),
+    "meta_bytes_changed": lambda p: p.write_bytes(p.read_bytes()[:len(jl.MAGIC) + 14] + b"#"
+                                                  + p.read_bytes()[len(jl.MAGIC) + 15:]),
+    "first_record_bytes_changed": lambda p: p.write_bytes(p.read_bytes()[:_first_record_end(p) - 40] + b"\xff" * 8
+                                                          + p.read_bytes()[_first_record_end(p) - 32:]),
+    "unknown_record": lambda p: p.write_bytes(p.read_bytes()[:_first_record_end(p)] + b"JUNK"
+                                              + p.read_bytes()[_first_record_end(p) + 4:]),
+    "generation_skipped": lambda p: _rewrite(p, lambda m, g: setattr(g[1], "generation", 3)),
+    "n_eval_wrong": lambda p: _rewrite(p, lambda m, g: setattr(g[1], "n_eval", g[1].n_eval + 1)),
+    "shape_wrong": lambda p: _rewrite(p, lambda m, g: m.update(shape=[m["shape"][0], m["shape"][1],
+                                                                      m["shape"][2] + 1])),
+    "penalty_negative": lambda p: _rewrite(p, lambda m, g: m.update(penalty_J1sup=-3.0)),
+    "X_nan": lambda p: _rewrite(p, _edit(0, 0, 0, lambda a: _set(a, (0, 0), np.nan))),
+    "X_out_of_bounds": lambda p: _rewrite(p, _edit(0, 0, 0, lambda a: _set(a, (0, 0), 99.0))),
+    "X_altered": lambda p: _rewrite(p, _edit(0, 0, 0, lambda a: _set(a, (0, 0), np.nextafter(a[0, 0], 0)))),
+    "F_altered_first": lambda p: _rewrite(p, _edit(0, 0, 1, lambda a: a * 0.5)),
+    "F_altered_last": lambda p: _rewrite(p, _edit(-1, -1, 1, lambda a: a * 0.5)),
+    "G_altered_last": lambda p: _rewrite(p, _edit(-1, -1, 2, lambda a: a + 1.0)),
     "directory": lambda p: (p.unlink(), p.mkdir()),
 }
-
-
-def _raw_npz_edit(path: Path, key: str, f) -> None:
-    with np.load(path, allow_pickle=False) as z:
-        members = {k: z[k] for k in z.files}
-    members[key] = f(members[key])
-    with open(path, "wb") as fh:
-        np.savez(fh, **members)
 
 
 @pytest.mark.parametrize("kind", sorted(DAMAGE))
 def test_a_damaged_or_altered_checkpoint_is_one_line_and_nothing_changes(tmp_path, kind):
     out = _interrupted(tmp_path)
-    DAMAGE[kind](out / "checkpoint.npz")
+    DAMAGE[kind](out / "checkpoint.journal")
     before = snapshot(out)
     r = CliRunner().invoke(app, ARGS + ["--out", str(out), "--resume"])
     assert r.exit_code == 2, r.output
@@ -258,7 +273,7 @@ def test_unusable_output_paths_are_one_line(tmp_path, case):
         arg, frag = "", "empty"
     else:
         target = tmp_path / "cd"
-        (target / "checkpoint.npz").mkdir(parents=True)
+        (target / "checkpoint.journal").mkdir(parents=True)
         arg, frag = str(target), "checkpoint path is not a file"
     cwd = os.getcwd()
     os.chdir(tmp_path)
@@ -304,61 +319,78 @@ def test_result_files_follow_the_umask(tmp_path, umask, mode):
     assert p.stat().st_mode & 0o777 == mode
 
 
-def _members():
-    rng = np.random.default_rng(3)
-    return {"__meta__": np.array('{"rng": "pcg64", "name": "S4 \u00e9"}'), "X": rng.random((7, 3)),
-            "n": np.arange(5), "feasible": rng.random(4) > 0.5, "empty": np.empty((0, 5)),
-            "strided": rng.random((2, 3, 4)).transpose(2, 0, 1), "scalar": np.float64(3.5),
-            "f32_\u00e9": np.ones(2, dtype=np.float32), "long": np.array(["x" * 70000]), "be": np.arange(3, dtype=">i4")}
+def _generations(rng, shape=(3, 2, 4), n=3):
+    special = np.array([-0.0, 5e-324, np.finfo(float).max, 1e9])
+    gens = []
+    for g in range(1, n + 1):
+        calls = [tuple(rng.standard_normal((rows, k)) for k in shape) for rows in (7, 2)[:1 + (g % 2)]]
+        calls[0][1][0, :2] = special[g % 3:g % 3 + 2]
+        gens.append(jl.Generation(g, 9 * g, 0.25 * g, calls))
+    return gens
 
 
-def test_npz_bytes_reads_back_as_np_savez_writes(tmp_path):
-    """The checkpoint's archive writer against NumPy's: every member, dtype, shape and value as np.load
-    reads np.savez's archive of the same arrays, a ZIP whose CRCs check, and the same bytes for the same
-    content."""
-    import io
-    import zipfile
-    members = _members()
-    data = rs.npz_bytes(members)
-    ref = io.BytesIO()
-    np.savez(ref, **members)
-    assert zipfile.ZipFile(io.BytesIO(data)).testzip() is None
-    with np.load(io.BytesIO(data), allow_pickle=False) as ours, np.load(io.BytesIO(ref.getvalue())) as theirs:
-        assert ours.files == theirs.files == list(members)
-        for k in members:
-            assert ours[k].dtype == theirs[k].dtype and ours[k].shape == theirs[k].shape, k
-            assert np.array_equal(ours[k], theirs[k]) and ours[k].tobytes() == theirs[k].tobytes(), k
-    assert rs.npz_bytes(_members()) == data
-    with pytest.raises(TypeError, match="pickling"):
-        rs.npz_bytes({"o": np.array([None, 1], dtype=object)})
-    damaged = bytearray(data)
-    damaged[len(data) // 2] ^= 0xFF
-    assert zipfile.ZipFile(io.BytesIO(bytes(damaged))).testzip() == "long.npy"      # its CRC catches the flip
+def test_a_journal_reads_back_bit_for_bit_and_any_cut_drops_only_the_torn_record(tmp_path):
+    """Every array bit for bit (signed zeros, subnormals), and a file cut at any byte after its meta record
+    (a write the process or the machine did not finish) reads back as its complete generations."""
+    rng = np.random.default_rng(4)
+    meta = {"shape": [3, 2, 4], "fingerprint": "ab", "run_id": "r\u00e9", "penalty_J1sup": float("nan")}
+    gens = _generations(rng)
+    head = jl.header_bytes(meta)
+    records = [jl.generation_bytes(g.generation, g.n_eval, g.elapsed_s, g.calls) for g in gens]
+    data = head + b"".join(records)
+    p = tmp_path / "checkpoint.journal"
+    p.write_bytes(data)
+    j = jl.load_journal(p)
+    assert j.meta == rs.json_safe(meta) and jl.journal_meta(p) == j.meta and j.size == len(data) and not j.torn
+    for a, b in zip(j.generations, gens):
+        assert (a.generation, a.n_eval, a.elapsed_s) == (b.generation, b.n_eval, b.elapsed_s)
+        assert len(a.calls) == len(b.calls)
+        for ca, cb in zip(a.calls, b.calls):
+            assert all(x.shape == y.shape and x.tobytes() == y.tobytes() for x, y in zip(ca, cb))
+    ends = np.cumsum([len(head)] + [len(r) for r in records])
+    for cut in range(len(head), len(data) + 1):
+        p.write_bytes(data[:cut])
+        j = jl.load_journal(p)
+        complete = int(np.searchsorted(ends, cut, side="right")) - 1
+        assert len(j.generations) == complete and j.size == ends[complete] and j.torn == (cut != ends[complete])
+    for cut in (0, len(jl.MAGIC) - 1, len(jl.MAGIC) + 5, len(head) - 1):
+        p.write_bytes(data[:cut])
+        with pytest.raises(rs.CheckpointError):
+            jl.load_journal(p)
+    flipped = bytearray(data)
+    flipped[ends[1] - 3] ^= 0x01                     # inside generation 1, with generation 2 after it: damage
+    p.write_bytes(bytes(flipped))
+    with pytest.raises(rs.CheckpointError, match="generation 1 fails its CRC-32"):
+        jl.load_journal(p)
 
 
-def test_a_checkpoint_round_trips_and_a_failed_write_leaves_the_old_one(tmp_path, monkeypatch):
-    arrays = {k: v for k, v in _members().items() if k != "__meta__"}
-    meta = {"n_gen": 3, "rng": {"state": 2 ** 100}}
-    p = rs.save_checkpoint(tmp_path / "checkpoint.npz", arrays, meta)
-    back, meta_back = rs.load_checkpoint(p)
-    assert meta_back == meta and list(back) == list(arrays)
-    assert all(np.array_equal(back[k], arrays[k]) for k in arrays)
-    before = p.read_bytes()
+def test_a_torn_last_record_is_computed_again_to_the_uninterrupted_front(tmp_path, full):
+    out = _interrupted(tmp_path, gen=3)
+    p = out / "checkpoint.journal"
+    j = jl.load_journal(p)
+    p.write_bytes(p.read_bytes()[:j.size - 100])      # generation 3's record half written
+    assert len(jl.load_journal(p).generations) == 2
+    logged = []
+    res = run_study(study(tmp_path, "i"), progress=False, resume=True, log=logged.append)
+    assert res.completed and res.info["resumed_from_generation"] == 2
+    assert any("partly written" in m for m in logged), logged
+    for name in ("front.csv", "criteria.csv"):
+        assert (out / name).read_bytes() == (full.out / name).read_bytes(), name
+    assert [g.generation for g in jl.load_journal(p).generations] == [1, 2, 3, 4]
+    assert rundir.verify(out) is None
+
+
+def test_a_failed_journal_sync_is_one_line(tmp_path, monkeypatch):
+    import errno
+    from railopt.optimize import runner
 
     def full(fd):
-        raise OSError(28, "No space left on device")
-    monkeypatch.setattr(os, "fsync", full)
-    with pytest.raises(OSError):
-        rs.save_checkpoint(p, {**arrays, "X": arrays["X"] + 1}, meta)
-    assert p.read_bytes() == before and [q.name for q in tmp_path.iterdir()] == ["checkpoint.npz"]
-
-
-def test_merged_json_reads_back_as_the_merged_record():
-    head = {"fingerprint": "ab", "hv_ref": {"J2_cm": 10.0}, "penalty_J1sup": float("nan"), "seed": 1}
-    more = {"n_gen": 3, "rng": {"state": {"state": 2 ** 100, "inc": 7}}, "elapsed_s": 1.5, "seed": 2}
-    for a, b in ((head, more), ({}, more), (head, {}), ({}, {})):
-        text = rs.merged_json(json.dumps(rs.json_safe(a), sort_keys=True), b)
-        assert json.loads(text) == rs.json_safe({**a, **b})        # a repeated key: the later value, as {**a, **b}
+        raise OSError(errno.EIO, "Input/output error")
+    monkeypatch.setattr(runner, "_fdatasync", full)
+    r = CliRunner().invoke(app, ARGS[:2] + ["--pop", "8", "--gens", "2", "--no-progress", *SETS, "--out",
+                                        str(tmp_path / "s")])
+    assert r.exit_code == 2 and "--out:" in one_line(r.stderr) and "checkpoint" in one_line(r.stderr)
+    assert not (tmp_path / "s" / "front.csv").exists()
 
 
 def test_atomic_write_makes_a_missing_folder_and_refuses_a_file_as_folder(tmp_path):

@@ -77,7 +77,7 @@ def test_killed_search_restarts_to_the_same_table(tmp_path, checkpoint):
     assert first.returncode != 0                          # killed inside the first optimised network
     done = sorted(p.parent.name for p in (out / "networks").glob("*/result.json"))
     assert done == ["S0"]
-    assert any((out / "networks").glob("*/checkpoint.npz")) == checkpoint
+    assert any((out / "networks").glob("*/checkpoint.journal")) == checkpoint
     assert not (out / "search.csv").exists()
     env.pop("RAILOPT_KILL_AFTER_GEN")
     second = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)

@@ -22,6 +22,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..results import CHECKPOINT
 from ..study import CONFIG_DIR, StudyError, load_study, with_overrides
 from .compare import HV_TOL, IGD_TOL, compare_files
 from .runner import run_study
@@ -68,7 +69,7 @@ def run_all(root: Path, log=print) -> list[tuple[BaselineRun, str | None]]:
             continue
         t = time.perf_counter()
         res = run_study(st, progress=False, results_root=root)
-        (Path(st.output) / "checkpoint.npz").unlink(missing_ok=True)
+        (Path(st.output) / CHECKPOINT).unlink(missing_ok=True)
         log(f"{st.name}: {res.info['evaluations']} evaluations, front {len(res.front)}, "
             f"{time.perf_counter() - t:.1f} s")
         done.append((run, st.name))

@@ -41,7 +41,7 @@ from ..evaluator import evaluate_study
 from ..study import Study
 
 __all__ = ["StudyProblem", "Bound", "encode", "decode", "objective_matrix", "constraint_matrix", "bounds_of",
-           "INFEASIBLE_F", "evaluate_chunk"]
+           "INFEASIBLE_F", "evaluate_chunk", "ReplayMismatch"]
 
 #: objective value given to infeasible designs (never compared: constraint domination ranks them by CV)
 INFEASIBLE_F = 1e9
@@ -167,6 +167,10 @@ def evaluate_chunk(study: Study, X: np.ndarray) -> tuple[pd.DataFrame, int, str]
     return pd.concat([r if r is not None else blank for r in rows], ignore_index=True), failed, message
 
 
+class ReplayMismatch(Exception):
+    """The algorithm asked for other designs than the journal recorded in generation ``args[0]``."""
+
+
 class StudyProblem(Problem):
     """pymoo problem of a study: vectorised evaluation, constraints for infeasible designs.
 
@@ -183,6 +187,10 @@ class StudyProblem(Problem):
         self.n_evaluated = 0
         self.failures = 0
         self.failure_message = ""
+        #: the evaluations of this generation (``(X, F, G)`` per call) while a journal is kept, else None
+        self.recorded: list | None = None
+        #: recorded evaluations served in order while a resumed run replays its journal (``replay``)
+        self.replaying: list = []
         lo, hi = study.bounds
         xl, xu = encode(study, lo[None, :])[0], encode(study, hi[None, :])[0]
         super().__init__(n_var=len(study.free), n_obj=len(self.columns), n_ieq_constr=1 + len(self.limits),
@@ -221,7 +229,25 @@ class StudyProblem(Problem):
         self.failure_message = self.failure_message or message
 
     def _evaluate(self, Z, out, *args, **kwargs):
+        if self.replaying:
+            out.update(self._replayed(np.asarray(Z, dtype=float)))
+            return
         out.update(self.outputs(self.table(Z)))
+        if self.recorded is not None:
+            self.recorded.append((np.array(Z, dtype=float), out["F"], out["G"]))
+
+    def replay(self, calls: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]) -> None:
+        """Serve the next evaluations from ``calls`` (generation, X, F, G), in order."""
+        self.replaying = list(reversed(calls))
+
+    def _replayed(self, Z: np.ndarray) -> dict[str, np.ndarray]:
+        """The recorded F and G of the next call, after checking that ``Z`` is its X to the bit."""
+        g, X, F, G = self.replaying.pop()
+        if Z.shape != X.shape or Z.tobytes() != X.tobytes():
+            self.replaying = []
+            raise ReplayMismatch(g)
+        self.n_evaluated += len(Z)
+        return {"F": F.copy(), "G": G.copy()}
 
     def outputs(self, table: pd.DataFrame) -> Mapping[str, np.ndarray]:
         """``{"F": ..., "G": ...}`` of an index table."""

@@ -6,23 +6,22 @@ Eq. 6.2) or NSGA-II (several, Eq. 6.1) driven generation by generation ->
 front, criterion picks, result files (all written atomically,
 :mod:`railopt.results`).
 
-Checkpoint and resume: after every generation a callback records compact
-arrays — the surviving population's X, F, G, CV and its per-individual
-survival data (rank, crowding) — with the algorithm's random generator state,
-generation and evaluation counters in ``<out>/checkpoint.npz`` (never pymoo's
-``save_history``, which deep-copies the algorithm each generation).  The
-file is serialised and written (temporary file, fsync, rename) on a
-background thread while the next generation runs; each write
-waits for the one before, and the run waits for the last before it ends,
-stops or is killed by the test hook.
-``resume=True`` rebuilds the algorithm from it, so an interrupted run continues
-to exactly the result of an uninterrupted one with the same seed.  A study
-whose settings differ from the checkpoint's (other than the number of
-generations) is refused.  Survival data pymoo leaves unset (infeasible designs
-have no rank or crowding) is stored as NaN and restored as unset.  A loaded
-checkpoint is checked (:func:`validate_state`: SHA-256, shapes, finiteness,
-bounds, generation counter against the history, a re-evaluation of the
-stored designs) before anything is restored.
+Checkpoint and resume: after every generation a callback appends that
+generation's evaluations (the designs X and their F and G, bit for bit) to the
+journal ``<out>/checkpoint.journal`` (:mod:`railopt.journal`; never pymoo's
+``save_history``, which deep-copies the algorithm each generation): one
+``write``, which survives the process being killed, with an ``fdatasync`` at
+most once a second on a background thread and at the end.  ``resume=True``
+replays the algorithm from the seed, serving every evaluation from the journal
+and checking that the algorithm asks for the recorded designs to the bit, and
+then continues live: an interrupted run ends in exactly the result of an
+uninterrupted one with the same seed, and nothing computed before the
+interruption is computed again.  A study whose settings differ from the
+journal's (other than the number of generations) is refused.  A loaded journal
+is checked (:func:`validate_journal`: CRC-32 of every record, shapes,
+finiteness, bounds, counters, a re-evaluation of the last generation's
+designs) before anything is replayed; a partly written last record is dropped
+and that generation computed again.
 
 The output folder is a transaction (:mod:`railopt.rundir`): locked for the
 run, refused when foreign or holding an interrupted run (unless ``force``),
@@ -57,16 +56,18 @@ from pymoo.core.population import Population
 from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
 from .. import one_blas_thread
+from .. import journal
 from .. import results as rs
 from ..distributed import open_client
 from ..evaluator import evaluate_study
+from ..journal import Journal
 from ..rundir import RunFolder, RunFolderError
 from ..rundir import oserror as rundir_oserror
 from ..study import Study, StudyError
 from . import criteria as crit
-from .population import SURVIVAL_DATA, fast_population_access, individuals
+from .population import SURVIVAL_DATA, fast_population_access
 from .nsga2 import make_nsga2
-from .problem import StudyProblem, decode, encode, evaluate_chunk
+from .problem import ReplayMismatch, StudyProblem, decode, encode, evaluate_chunk
 from .references import Reference, check_reference_paths, fs0_reference, passive_reference, s0_reference
 from .references import results_root as results_root_of
 
@@ -144,101 +145,65 @@ def algorithm_arrays(algorithm) -> dict[str, np.ndarray]:
     return population_arrays(algorithm.pop) if arrays is None else arrays
 
 
-def population_from_arrays(arrays: dict[str, np.ndarray]) -> Population:
-    n = len(arrays["X"])
-    data = {k: a for k in SURVIVAL_DATA if (a := arrays.get(f"data_{k}")) is not None and len(a) == n}
-    return individuals(arrays["X"], arrays["F"], arrays["G"], np.zeros((n, 0)), arrays["CV"], data)
+def validate_journal(path: Path, journal: Journal, problem: StudyProblem) -> None:
+    """Check a loaded journal against the study's problem before anything is replayed.
 
-
-_HIST_INT = ("generation", "evaluations", "feasible", "front_size")
-
-
-def validate_state(path: Path, arrays: dict[str, np.ndarray], meta: dict, problem: StudyProblem) -> None:
-    """Check a loaded checkpoint against the study's problem before anything is restored.
-
-    Shapes (population x variables / objectives / constraints), finiteness,
-    decision bounds, the generation counter against the stored history, the
-    generator state, and finally that a re-evaluation of the stored designs
-    gives the stored objectives and constraints.  Raises
+    Shapes (calls of at most a population x variables / objectives / constraints), finiteness,
+    decision bounds, the evaluation counters, and finally that a re-evaluation of the last
+    generation's designs gives the recorded objectives and constraints.  Raises
     :class:`~railopt.results.CheckpointError` (one line).
     """
     def bad(msg):
         raise rs.CheckpointError(f"{path}: {msg}; run without --resume (and --force) to start again")
-    for k in ("X", "F", "G", "CV", "hist_generation", "hist_evaluations"):
-        if k not in arrays:
-            bad(f"the checkpoint has no {k} member")
-    X, F, G, CV = (np.asarray(arrays[k]) for k in ("X", "F", "G", "CV"))
-    if any(a.dtype.kind != "f" for a in (X, F, G, CV)):
-        bad("the population arrays are not floating point")
-    n = len(X)
-    if not 1 <= n <= problem.study.optimizer.pop:
-        bad(f"the population has {n} designs, expected 1..{problem.study.optimizer.pop}")
-    for name, a, cols in (("X", X, problem.n_var), ("F", F, problem.n_obj), ("G", G, problem.n_ieq_constr),
-                          ("CV", CV, 1)):
-        if a.shape != (n, cols):
-            bad(f"{name} has shape {a.shape}, expected ({n}, {cols})")
-        if not np.isfinite(a).all():
-            bad(f"{name} holds non-finite values")
-    span = problem.xu - problem.xl
-    if ((X < problem.xl - 1e-9 * span) | (X > problem.xu + 1e-9 * span)).any():
-        bad("X holds designs outside the study's bounds")
-    for k in SURVIVAL_DATA:
-        a = arrays.get(f"data_{k}")
-        if a is None or a.shape != (n,):
-            bad(f"the survival data {k} is missing or of the wrong length")
-    hist = {k[5:]: np.asarray(v) for k, v in arrays.items() if k.startswith("hist_")}
-    lens = {len(v) for v in hist.values()}
-    if len(lens) != 1 or any(v.ndim != 1 for v in hist.values()):
-        bad("the history columns differ in length")
-    n_hist = lens.pop()
-    n_gen, n_eval = meta.get("n_gen"), meta.get("n_eval")
-    if not isinstance(n_gen, int) or isinstance(n_gen, bool) or not 1 <= n_gen:
-        bad(f"n_gen {n_gen!r} is not a generation number")
-    if n_gen != n_hist or not np.array_equal(hist["generation"], np.arange(1, n_hist + 1)):
-        bad(f"n_gen {n_gen} does not match the history of {n_hist} generation(s)")
-    if not isinstance(n_eval, int) or isinstance(n_eval, bool) or n_eval != int(hist["evaluations"][-1]) \
-            or n_eval < n:
-        bad(f"n_eval {n_eval!r} does not match the history")
-    rng = meta.get("rng")
+    shape = [problem.n_var, problem.n_obj, problem.n_ieq_constr]
+    if journal.meta["shape"] != shape:
+        bad(f"the journal's shape {journal.meta['shape']} (variables, objectives, constraints) is not the "
+            f"study's {shape}")
+    if not journal.generations:
+        return
+    span, n_eval = problem.xu - problem.xl, 0
+    for gen in journal.generations:
+        for X, F, G in gen.calls:
+            if not 1 <= len(X) <= max(problem.study.optimizer.pop, 1):
+                bad(f"generation {gen.generation} records a call of {len(X)} designs, expected "
+                    f"1..{problem.study.optimizer.pop}")
+            for name, a in (("X", X), ("F", F), ("G", G)):
+                if not np.isfinite(a).all():
+                    bad(f"generation {gen.generation}'s {name} holds non-finite values")
+            if ((X < problem.xl - 1e-9 * span) | (X > problem.xu + 1e-9 * span)).any():
+                bad(f"generation {gen.generation} holds designs outside the study's bounds")
+            n_eval += len(X)
+        if gen.n_eval != n_eval:
+            bad(f"generation {gen.generation} counts {gen.n_eval} evaluations where its records hold {n_eval}")
+    calls = [c for gen in journal.generations for c in gen.calls]
+    if not calls:
+        return
+    if not reproduces(problem, *calls[-1]):
+        bad("the recorded objectives or constraints are not those of the recorded designs")
+
+
+def reproduces(problem: StudyProblem, X: np.ndarray, F: np.ndarray, G: np.ndarray) -> bool:
+    """Whether a fresh evaluation of ``X`` gives ``F`` and ``G`` (to 1e-9; not counted, not recorded)."""
+    saved = (problem.n_evaluated, problem.failures, problem.failure_message, problem.recorded, problem.replaying)
+    problem.recorded, problem.replaying = None, []
     try:
-        np.random.default_rng().bit_generator.state = rng
-    except Exception:  # noqa: BLE001 - any malformed generator state
-        bad("the random generator state is not valid")
-    if not isinstance(meta.get("fingerprint"), str):
-        bad("the checkpoint has no study fingerprint")
-    saved = (problem.n_evaluated, problem.failures, problem.failure_message)
-    F2, G2 = problem.evaluate(X, return_values_of=["F", "G"])
-    problem.n_evaluated, problem.failures, problem.failure_message = saved
-    if not (np.allclose(F2, F, rtol=1e-9, atol=0) and np.allclose(G2, G, rtol=1e-9, atol=1e-12)):
-        bad("the stored objectives or constraints are not those of the stored designs")
-    from pymoo.core.individual import calc_cv
-    cv = np.array([calc_cv(g, np.zeros(0)) for g in G]).reshape(n, -1)
-    if cv.shape != CV.shape or not np.allclose(cv, CV, rtol=1e-12, atol=1e-15):
-        bad("the stored constraint violations do not match the constraints")
-
-
-def restore(algorithm, arrays: dict[str, np.ndarray], meta: dict) -> None:
-    """Put a set-up algorithm into the state recorded after generation ``meta['n_gen']``."""
-    algorithm.pop = population_from_arrays(arrays)
-    algorithm.off = None
-    algorithm.random_state.bit_generator.state = meta["rng"]
-    algorithm.evaluator.n_eval = int(meta["n_eval"])
-    algorithm.is_initialized = True
-    algorithm.start_time = time.time()
-    algorithm.n_iter = int(meta["n_gen"])
-    algorithm._set_optimum()
-    algorithm.termination.update(algorithm)
-    algorithm.n_iter = int(meta["n_gen"]) + 1
+        F2, G2 = problem.evaluate(X, return_values_of=["F", "G"])
+    finally:
+        problem.n_evaluated, problem.failures, problem.failure_message, problem.recorded, problem.replaying = saved
+    return bool(np.allclose(F2, F, rtol=1e-9, atol=0) and np.allclose(G2, G, rtol=1e-9, atol=1e-12))
 
 
 # ----------------------------------------------------------------------------- callback
 
 _WRITER: ThreadPoolExecutor | None = None
 _WRITER_PID = 0
+#: the longest time between two fdatasync calls of the journal (s): what an operating-system crash may lose
+SYNC_INTERVAL_S = 1.0
+_fdatasync = getattr(os, "fdatasync", os.fsync)
 
 
 def _writer() -> ThreadPoolExecutor:
-    """One background thread for the checkpoint writes (again in a forked child process)."""
+    """One background thread for the journal's fdatasync (again in a forked child process)."""
     global _WRITER, _WRITER_PID
     if _WRITER is None or _WRITER_PID != os.getpid():
         _WRITER = ThreadPoolExecutor(max_workers=1, thread_name_prefix="railopt-checkpoint")
@@ -247,21 +212,31 @@ def _writer() -> ThreadPoolExecutor:
 
 
 class Recorder(Callback):
-    """After each generation: a compact history row, the checkpoint, the progress line."""
+    """After each generation: a compact history row, the generation's journal record, the progress line.
+
+    ``replay``: the journal a resumed run replays (its generations get their recorded elapsed time
+    and are not written again; the journal is opened for appending after the last of them).
+    """
 
     def __init__(self, study: Study, problem: StudyProblem, folder: RunFolder, meta: dict, progress: bool,
-                 history: list[dict], elapsed0: float, stop_after: int | None = None):
+                 replay: Journal | None = None, stop_after: int | None = None):
         super().__init__()
         self.study, self.problem, self.folder, self.meta = study, problem, folder, meta
-        self.progress, self.history, self.elapsed0 = progress, history, elapsed0
+        self.history: list[dict] = []
+        self.replay = replay
+        self.replayed = len(replay.generations) if replay is not None else 0
+        self.elapsed0 = 0.0
         self.stop_after = stop_after
         if progress is True:    # bar on a terminal, one line per generation elsewhere (railopt.progress)
             from ..progress import progress_for
-            self.progress = progress_for(study.optimizer.gens, len(history))
+            progress = progress_for(study.optimizer.gens, self.replayed)
+        self.progress = progress
         self.t0 = time.perf_counter()
+        self._fd: int | None = None
         self._pending = None
-        self._columns = {k: [h[k] for h in history] for k in (history[0] if history else ())}   # the history by column
-        self._meta_json = json.dumps(rs.json_safe(meta), sort_keys=True)     # the part that stays the same
+        self._synced = 0.0
+        if study.optimizer.checkpoint:
+            problem.recorded = []
         kill = os.environ.get(KILL_AFTER_ENV)
         self.kill_after = int(kill) if kill and kill.isdigit() else None
 
@@ -272,30 +247,29 @@ class Recorder(Callback):
         g = int(algorithm.n_iter)
         arrays = algorithm_arrays(algorithm)
         feas = arrays["CV"][:, 0] <= 0
+        replayed = g <= self.replayed
+        if replayed:
+            rec = self.replay.generations[g - 1]
+            elapsed = rec.elapsed_s
+            if g == self.replayed or g >= self.study.optimizer.gens:    # the replay's population, checked
+                self._verify(arrays)
+            if g == self.replayed:                  # the last recorded generation: live from here on
+                self.elapsed0, self.t0 = elapsed, time.perf_counter()
+        else:
+            elapsed = self.elapsed()
         row = {"generation": g, "evaluations": int(algorithm.evaluator.n_eval), "feasible": int(feas.sum()),
-               "elapsed_s": round(self.elapsed(), 3)}
+               "elapsed_s": round(elapsed, 3)}
         F = arrays["F"][feas]
         row["front_size"] = int(len(NonDominatedSorting().do(F, only_non_dominated_front=True))) if len(F) else 0
         for j, col in enumerate(self.problem.columns):
             row[f"min_{col}"] = float(F[:, j].min()) if len(F) else float("nan")
         row["hypervolume"] = hypervolume(F, self.meta.get("hv_ref"), self.problem.columns)
         self.history.append(row)
-        for k, v in row.items():
-            if k not in self._columns:  # a column the resumed history lacks: NaN for its earlier generations
-                self._columns[k] = [float("nan")] * (len(self.history) - 1)
-            self._columns[k].append(v)
-        if self.study.optimizer.checkpoint:
-            meta = {"n_gen": g, "n_eval": row["evaluations"], "elapsed_s": row["elapsed_s"],
-                    "rng": algorithm.random_state.bit_generator.state, "run_id": self.folder.run_id}
-            hist = {f"hist_{k}": np.array(self._columns[k], dtype=float) for k in row}
-            self.folder.mark_written()
-            self.flush()
-            # serialised here; written, synced and renamed on the writer thread (system calls, which release the
-            # GIL: a thread running much Python would hold it against the next generation's mating)
-            data = rs.checkpoint_bytes({**arrays, **hist}, rs.merged_json(self._meta_json, meta))
-            self._pending = _writer().submit(rs.atomic_write, self.folder.checkpoint, data)
-            if g >= self.study.optimizer.gens:      # the last one before the progress line and the results
-                self.flush()
+        if replayed:
+            return
+        if self.problem.recorded is not None:
+            calls, self.problem.recorded = self.problem.recorded, []
+            self._append(g, row["evaluations"], elapsed, calls, last=g >= self.study.optimizer.gens)
         if self.progress:
             self.progress.update(g, row, self.problem.columns)
         if self.kill_after is not None and g >= self.kill_after:
@@ -305,33 +279,88 @@ class Recorder(Callback):
             self.flush()
             raise Interrupted(g)
 
-    def flush(self) -> None:
-        """Wait for the checkpoint being written (its write, fsync and rename run beside the next
-        generation); a failed write is a :class:`StudyError` on ``--out``."""
-        pending, self._pending = self._pending, None
-        if pending is None:
-            return
+    def _verify(self, arrays: dict[str, np.ndarray]) -> None:
+        """The population the replay reached, re-evaluated: its recorded objectives and constraints must be
+        those of its designs (a journal altered with valid CRCs, or another model, fails here)."""
+        if not reproduces(self.problem, arrays["X"], arrays["F"], arrays["G"]):
+            raise rs.CheckpointError(f"{self.folder.checkpoint}: the replayed population's recorded objectives or "
+                                     "constraints are not those of its designs; run without --resume (and --force) "
+                                     "to start again")
+
+    def _append(self, g: int, n_eval: int, elapsed: float, calls: list, last: bool) -> None:
+        """Append generation ``g``'s record (the first with the journal's head, written atomically);
+        fdatasync on the writer thread once :data:`SYNC_INTERVAL_S` has passed, and at the last."""
+        record = journal.generation_bytes(g, n_eval, elapsed, calls)
         try:
-            pending.result()
+            if self._fd is None:
+                self._open(record)
+            else:
+                view = memoryview(record)
+                while view:
+                    view = view[os.write(self._fd, view):]
         except OSError as exc:
             raise self._write_error(exc) from None
+        now = time.perf_counter()
+        if last:
+            self.flush()
+        elif now - self._synced >= SYNC_INTERVAL_S and (self._pending is None or self._pending.done()):
+            self._check()
+            self._pending, self._synced = _writer().submit(_fdatasync, self._fd), now
+
+    def _open(self, record: bytes) -> None:
+        """The journal opened for appending: a new one holding ``record`` after its head, or (resumed)
+        the replayed one, cut after its last complete record, with ``record`` appended."""
+        path = self.folder.checkpoint
+        self.folder.mark_written()
+        if self.replay is None:
+            rs.atomic_write(path, journal.header_bytes({**self.meta, "run_id": self.folder.run_id}) + record)
+            self._fd = os.open(path, os.O_WRONLY | os.O_APPEND | getattr(os, "O_CLOEXEC", 0))
+            self._synced = time.perf_counter()
+            return
+        fd = os.open(path, os.O_WRONLY | getattr(os, "O_CLOEXEC", 0))
+        try:
+            os.ftruncate(fd, self.replay.size)
+            os.lseek(fd, 0, os.SEEK_END)
+        except OSError:
+            os.close(fd)
+            raise
+        self._fd = fd
+        view = memoryview(record)
+        while view:
+            view = view[os.write(fd, view):]
+
+    def _check(self) -> None:
+        """Raise the error of the last fdatasync, if it failed."""
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            try:
+                pending.result()
+            except OSError as exc:
+                raise self._write_error(exc) from None
+
+    def flush(self) -> None:
+        """Make the journal durable: wait for the fdatasync in flight, then one more; a failure is a
+        :class:`StudyError` on ``--out``."""
+        self._check()
+        if self._fd is not None:
+            try:
+                _fdatasync(self._fd)
+            except OSError as exc:
+                raise self._write_error(exc) from None
+            self._synced = time.perf_counter()
+
+    def close(self) -> None:
+        """Close the journal (after :meth:`flush`, or after an error that wins over its writes)."""
+        with contextlib.suppress(Exception):
+            self._check()
+        if self._fd is not None:
+            with contextlib.suppress(OSError):
+                os.close(self._fd)
+            self._fd = None
 
     def _write_error(self, exc: OSError) -> StudyError:
-        """A failed checkpoint write (on the writer thread) as one line on ``--out``."""
+        """A failed journal write as one line on ``--out``."""
         return StudyError(self.study.path, "--out", str(rundir_oserror(self.folder.out, exc, "write the checkpoint")))
-
-
-def _history_from_arrays(arrays: dict[str, np.ndarray]) -> list[dict]:
-    keys = [k[5:] for k in arrays if k.startswith("hist_")]
-    n = len(arrays[f"hist_{keys[0]}"]) if keys else 0
-    rows = []
-    for i in range(n):
-        r = {}
-        for k in keys:
-            v = float(arrays[f"hist_{k}"][i])
-            r[k] = int(v) if k in _HIST_INT else v
-        rows.append(r)
-    return rows
 
 
 # ----------------------------------------------------------------------------- front
@@ -562,23 +591,26 @@ def _locked(study: Study, out: Path, resume: bool, force: bool):
         raise StudyError(study.path, "--out", str(exc)) from None
 
 
-def _load_state(study: Study, folder: RunFolder, log) -> tuple[dict, dict] | None:
-    """The checkpoint to resume from (container and hash checked), or None when there is none."""
+def _load_state(study: Study, folder: RunFolder, log) -> Journal | None:
+    """The journal to resume from (every record checked), or None when there is none."""
     ckpt = folder.checkpoint
     if not ckpt.exists():
         if log:
             log(f"no checkpoint in {folder.out}; starting from generation 1")
         return None
     try:
-        arrays, meta = rs.load_checkpoint(ckpt)
+        state = journal.load_journal(ckpt)
     except rs.CheckpointError as exc:
         raise StudyError(study.path, "--resume", f"{exc}; run without --resume (and --force) to start again") from None
-    pen = meta.get("penalty_J1sup")
+    pen = state.meta.get("penalty_J1sup")
     if pen is not None and (isinstance(pen, bool) or not isinstance(pen, (int, float)) or not math.isfinite(pen)
                             or pen <= 0):
         raise StudyError(study.path, "--resume", f"{ckpt}: the checkpoint's penalty threshold is not a positive "
                          "number; run without --resume (and --force) to start again")
-    return arrays, meta
+    if state.torn and log:
+        log(f"{ckpt}: dropped a partly written record after generation {len(state.generations)}; "
+            "it is computed again")
+    return state
 
 
 def run_study(study: Study, *, resume: bool = False, force: bool = False, progress: bool | None = None,
@@ -607,15 +639,16 @@ def run_study(study: Study, *, resume: bool = False, force: bool = False, progre
         folder = stack.enter_context(_locked(study, out, resume, force))
         ckpt = folder.checkpoint
         state = _load_state(study, folder, log) if resume else None
-        if state is not None and state[1].get("penalty_J1sup", None) is not None:
-            penalty = Reference(state[1]["penalty_J1sup"], str(state[1].get("penalty_source", "checkpoint")))
-        elif state is not None and "penalty_J1sup" in state[1]:
-            penalty = Reference(None, str(state[1].get("penalty_source", "checkpoint")))
+        meta0 = state.meta if state is not None else {}
+        if state is not None and meta0.get("penalty_J1sup", None) is not None:
+            penalty = Reference(meta0["penalty_J1sup"], str(meta0.get("penalty_source", "checkpoint")))
+        elif state is not None and "penalty_J1sup" in meta0:
+            penalty = Reference(None, str(meta0.get("penalty_source", "checkpoint")))
         else:
             penalty = passive_reference(study, root, compute=True, log=log,
                                         run=lambda st: run_study(st, progress=False, results_root=root))
         fp = fingerprint(study, penalty.value)
-        if state is not None and state[1].get("fingerprint") != fp:
+        if state is not None and meta0.get("fingerprint") != fp:
             raise StudyError(study.path, "--resume", f"the checkpoint in {ckpt} is of a different study or settings "
                              "(only --gens may change on resume); run without --resume to start again")
         s0 = s0_reference(study) if study.kind == "vertical" else Reference(None, "n/a")
@@ -624,36 +657,37 @@ def run_study(study: Study, *, resume: bool = False, force: bool = False, progre
             client = _client(study, stack)
         problem = StudyProblem(study, penalty.value, client)
         algorithm = make_algorithm(study)
-        history: list[dict] = []
         meta = {"fingerprint": fp, "seed": study.seed, "penalty_J1sup": penalty.value,
-                "penalty_source": penalty.source, "study": study.name, "hv_ref": hv_ref}
-        elapsed0, resumed_from = 0.0, None
+                "penalty_source": penalty.source, "study": study.name, "hv_ref": hv_ref,
+                "shape": [problem.n_var, problem.n_obj, problem.n_ieq_constr]}
+        resumed_from, elapsed0 = None, 0.0
         if state is not None:
             try:
-                validate_state(ckpt, state[0], state[1], problem)
+                validate_journal(ckpt, state, problem)
             except rs.CheckpointError as exc:
                 raise StudyError(study.path, "--resume", str(exc)) from None
-            if isinstance(state[1].get("run_id"), str):
-                folder.run_id = state[1]["run_id"]
-            history = _history_from_arrays(state[0])
-            elapsed0 = float(state[1].get("elapsed_s", 0.0))
-            resumed_from = int(state[1]["n_gen"])
-        recorder = Recorder(study, problem, folder, meta, progress, history, elapsed0, stop_after)
+            if isinstance(meta0.get("run_id"), str):
+                folder.run_id = meta0["run_id"]
+            resumed_from = len(state.generations)
+            elapsed0 = state.generations[-1].elapsed_s if state.generations else 0.0
+            problem.replay([(gen.generation, *call) for gen in state.generations for call in gen.calls])
+        recorder = Recorder(study, problem, folder, meta, progress, state, stop_after)
         algorithm.setup(problem, termination=("n_gen", study.optimizer.gens), seed=study.seed, callback=recorder,
                         verbose=False)
-        if state is not None:
-            restore(algorithm, state[0], state[1])
-            problem.n_evaluated = int(state[1]["n_eval"])
         try:
             try:
                 with fast_population_access():
                     while algorithm.has_next():
                         algorithm.next()
-            except BaseException:                   # the error in flight wins; the last write still completes
-                with contextlib.suppress(StudyError):
-                    recorder.flush()
-                raise
-            recorder.flush()
+                recorder.flush()
+            except rs.CheckpointError as exc:
+                raise StudyError(study.path, "--resume", str(exc)) from None
+            except ReplayMismatch as exc:
+                raise StudyError(study.path, "--resume", f"{ckpt}: the run does not replay: generation {exc.args[0]} "
+                                 "asks for other designs than the checkpoint recorded (another railopt or pymoo "
+                                 "version?); run without --resume (and --force) to start again") from None
+            finally:
+                recorder.close()
         except Interrupted:
             if recorder.progress:
                 recorder.progress.close()
