@@ -105,9 +105,14 @@ def write_json(path: str | Path, data: Mapping) -> Path:
     return write_text(path, json.dumps(json_safe(data), indent=2) + "\n")
 
 
+#: PyYAML's safe dumper on libyaml where the installed PyYAML has it (a quarter of the pure-Python one's
+#: time; the same text, ``tests/test_results.py``), the pure-Python one otherwise
+SAFE_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
+
 def yaml_bytes(data: Mapping) -> bytes:
-    """The bytes :func:`write_yaml` writes."""
-    return yaml.safe_dump(json_safe(data), sort_keys=False).encode()
+    """The bytes :func:`write_yaml` writes (``yaml.safe_dump`` of :func:`json_safe` data, keys in order)."""
+    return yaml.dump(json_safe(data), Dumper=SAFE_DUMPER, sort_keys=False).encode()
 
 
 def write_yaml(path: str | Path, data: Mapping) -> Path:

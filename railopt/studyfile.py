@@ -148,7 +148,9 @@ class Study:
             return {k: np.array([v]) for k, v in self.values.items()}
         X = np.atleast_2d(np.asarray(X, dtype=float))
         P = X.shape[0]
-        out = {k: np.full(P, v) for k, v in self.values.items()}
+        keys = list(self.values)
+        fixed = np.repeat(np.array([self.values[k] for k in keys], dtype=float)[:, None], P, axis=1)
+        out = dict(zip(keys, fixed))                 # one row of one block per fixed value
         for j, fp in enumerate(self.free):
             out[fp.key] = X[:, j].copy()
         return out

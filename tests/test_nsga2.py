@@ -63,8 +63,11 @@ def test_every_generation_equals_pymoo_nsga2(seed, constrained):
     Counting.rounds = 0
     infeasible_only = mixed = 0
     n_gen = 0
-    from railopt.optimize.runner import population_arrays
+    from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+
+    from railopt.optimize.runner import algorithm_arrays, front_size, population_arrays
     on_columns = 0
+    sizes = set()
     for ref, new in _lockstep(NSGA2, Counting, Plateau(constrained), seed, pop=24, gens=25):
         n_gen += 1
         arrays = new.population_arrays()            # read before ``pop`` builds the individuals
@@ -82,9 +85,16 @@ def test_every_generation_equals_pymoo_nsga2(seed, constrained):
         assert ref.random_state.bit_generator.state == new.random_state.bit_generator.state, n_gen
         assert np.array_equal(ref.opt.get("X"), new.opt.get("X"))
         feas = new.pop.get("FEAS")[:, 0]
+        # the history row's front size from the survival ranks, against a sorting of the feasible objectives
+        F = ref.pop.get("F")[feas]
+        nds = len(NonDominatedSorting().do(F, only_non_dominated_front=True)) if len(F) else 0
+        for alg in (ref, new):
+            a = algorithm_arrays(alg)
+            assert front_size(alg, a, a["CV"][:, 0] <= 0) == nds, n_gen
+        sizes.add(nds)
         infeasible_only += not feas.any()
         mixed += feas.any() and not feas.all()
-    assert n_gen == 25
+    assert n_gen == 25 and len(sizes) > 2
     assert on_columns == n_gen - 1, "the generations after the first did not run on the columns"
     assert Counting.rounds > n_gen - 1, "no duplicate was ever refilled: the test does not reach that branch"
     if constrained:

@@ -411,3 +411,17 @@ def test_study_name_cannot_leave_the_results_folder(tmp_path):
             load_study(ROOT / "configs" / "modal_s4.yaml", [f"name={bad}"])
     with pytest.raises(StudyError, match="output: a study file may not name a folder with '..'"):
         load_study(ROOT / "configs" / "modal_s4.yaml", ["output=results/../../x"])
+
+
+def test_yaml_bytes_are_the_pure_python_safe_dump():
+    """The resolved study of every shipped study file, and awkward strings and numbers, written by the libyaml
+    dumper give the text of PyYAML's pure-Python ``safe_dump``."""
+    import yaml
+    from railopt.study import CONFIG_DIR
+    data = [load_study(p).resolved for p in sorted(CONFIG_DIR.glob("*.yaml")) if not p.name.startswith("search")]
+    data.append({"name": "S4 \u00e9\u2013\u00b0 'q' \"d\" #x: y", "long": "word " * 60, "multi": "a\nb\n",
+                 "numbers": [1e-300, -0.0, 12345678901234567890, float("inf"), 0.1], "empty": {}, "none": None,
+                 "yes": "yes", "date": "2026-12-23", "deep": {"a": [{"b": [1, {"c": "d"}]}]}})
+    assert len(data) > 20
+    for d in data:
+        assert rs.yaml_bytes(d) == yaml.safe_dump(rs.json_safe(d), sort_keys=False).encode(), d.get("name")

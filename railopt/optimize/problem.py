@@ -130,10 +130,10 @@ def constraint_matrix(table: pd.DataFrame | Mapping[str, np.ndarray], bounds: Se
     P = len(ok)
     G = np.zeros((P, 1 + len(bounds)))
     G[~ok, 0] = float(len(bounds) + 1)
-    for j, b in enumerate(bounds):
-        is_pen = penalty_last and j == len(bounds) - 1
-        v = np.asarray(table[b.column], dtype=float)
-        with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore"):
+        for j, b in enumerate(bounds):
+            is_pen = penalty_last and j == len(bounds) - 1
+            v = np.asarray(table[b.column], dtype=float)
             G[:, 1 + j] = np.where(ok, bound_violation(v, b, is_pen), 0.0)
     return G
 

@@ -145,6 +145,18 @@ def algorithm_arrays(algorithm) -> dict[str, np.ndarray]:
     return population_arrays(algorithm.pop) if arrays is None else arrays
 
 
+def front_size(algorithm, arrays: dict[str, np.ndarray], feas: np.ndarray) -> int:
+    """The number of non-dominated designs among the feasible ones of the population: the feasible designs
+    NSGA-II's survival just ranked 0 (every feasible survivor was ranked in this survival, and front 0
+    either survives whole, dominating every other survivor, or fills the population alone), otherwise
+    pymoo's non-dominated sorting of their objectives."""
+    if not feas.any():
+        return 0
+    if getattr(algorithm, "ranks_survivors", False) and "data_rank" in arrays:
+        return int(np.count_nonzero(arrays["data_rank"][feas] == 0))
+    return int(len(NonDominatedSorting().do(arrays["F"][feas], only_non_dominated_front=True)))
+
+
 def validate_journal(path: Path, journal: Journal, problem: StudyProblem) -> None:
     """Check a loaded journal against the study's problem before anything is replayed.
 
@@ -260,7 +272,7 @@ class Recorder(Callback):
         row = {"generation": g, "evaluations": int(algorithm.evaluator.n_eval), "feasible": int(feas.sum()),
                "elapsed_s": round(elapsed, 3)}
         F = arrays["F"][feas]
-        row["front_size"] = int(len(NonDominatedSorting().do(F, only_non_dominated_front=True))) if len(F) else 0
+        row["front_size"] = front_size(algorithm, arrays, feas)
         for j, col in enumerate(self.problem.columns):
             row[f"min_{col}"] = float(F[:, j].min()) if len(F) else float("nan")
         row["hypervolume"] = hypervolume(F, self.meta.get("hv_ref"), self.problem.columns)
@@ -528,10 +540,16 @@ def hypervolume(F: np.ndarray, ref: dict[str, float] | None, columns) -> float:
     """pymoo's hypervolume of the feasible objective vectors ``F`` against the fixed reference point."""
     if ref is None or not len(F):
         return float("nan")
+    r = tuple(float(ref[c]) for c in columns)
+    F = F[np.all(F < np.array(r), axis=1)]
+    return float(_hv_indicator(r)(F)) if len(F) else 0.0
+
+
+@functools.lru_cache(maxsize=16)
+def _hv_indicator(ref: tuple[float, ...]):
+    """pymoo's ``HV`` indicator of a reference point, made once (it keeps no state between calls)."""
     from pymoo.indicators.hv import HV
-    r = np.array([ref[c] for c in columns], float)
-    F = F[np.all(F < r, axis=1)]
-    return float(HV(ref_point=r)(F)) if len(F) else 0.0
+    return HV(ref_point=np.array(ref, float))
 
 
 # ----------------------------------------------------------------------------- run
