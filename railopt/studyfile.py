@@ -68,7 +68,7 @@ OPTIMIZER_KEY_DOCS = {
     "gens": "generations (whole number >= 1)",
     "dask": "Dask scheduler: local, local:N, host:port or tcp://host:port; used only when the command line "
             "confirms it with --dask study",
-    "checkpoint": "write a checkpoint every generation (true/false, default true)",
+    "checkpoint": "append every generation to the checkpoint journal, for --resume (true/false, default true)",
     "penalty": "penalise designs worse in J1sup than the passive optimum of the layout (default true)",
     "refine": "criterion refinement budget {pop, gens, polish, starts, trust}: DE population and generations, "
               "SLSQP iterations and starts (gens 0: off); trust 1: every SLSQP run in a trust box around its "

@@ -72,7 +72,7 @@ def test_every_generation_equals_pymoo_nsga2(seed, constrained):
         n_gen += 1
         arrays = new.population_arrays()            # read before ``pop`` builds the individuals
         on_columns += arrays is not None
-        if arrays is not None:                      # the history row and checkpoint of the column generation
+        if arrays is not None:                      # the history row of the column generation
             want = population_arrays(ref.pop)
             assert sorted(arrays) == sorted(want)
             for key in want:

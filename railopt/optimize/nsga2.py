@@ -26,7 +26,7 @@ constrained problems, with ties, duplicates and infeasible generations).
 Once initialised, :meth:`ColumnNSGA2.next` builds no ``Individual`` at all;
 ``pop`` and ``opt`` become pymoo ``Population`` objects, with what pymoo
 would have set on each individual, only when they are read, and the
-history row and checkpoint read :meth:`ColumnNSGA2.population_arrays`.
+history row reads :meth:`ColumnNSGA2.population_arrays`.
 
 The glue it replaces is pymoo 0.6.2's; :func:`make_nsga2` uses it only for
 the versions in :data:`VERIFIED_PYMOO` and for the default operators, and
