@@ -260,3 +260,61 @@ def test_warm_up_compiles_the_signatures_the_generation_uses():
     kernels = {n: k for n, k in vars(genetic).items() if isinstance(k, CPUDispatcher)}
     assert len(kernels) >= 9
     assert {n: len(k.signatures) for n, k in kernels.items()} == {n: 1 for n in kernels}
+
+
+def _near_rows_every_pair(X, Y, lower, eps):
+    """The duplicate test of every pair, in row order (what ``near_rows`` prunes), in plain Python."""
+    n = len(X)
+    Z = X if lower else Y
+    near, doubt = np.zeros(n, dtype=bool), []
+    hi, lo = (eps * (1.0 + 1e-6)) ** 2, (eps * (1.0 - 1e-6)) ** 2
+    for i in range(n):
+        for j in range(i if lower else len(Z)):
+            s = 0.0
+            for v in range(X.shape[1]):
+                d = X[i, v] - Z[j, v]
+                s += d * d
+            if s != s or s > hi:
+                continue
+            if s <= 0.0 or s < lo:
+                near[i] = True
+                break
+            if len(doubt) == n:
+                return near, np.array(doubt, dtype=np.int64).reshape(-1, 2), False
+            doubt.append((i, j))
+    return near, np.array(doubt, dtype=np.int64).reshape(-1, 2), True
+
+
+@pytest.mark.parametrize("eps", [0.0, 1e-16, 1e-3, 0.3])
+def test_near_rows_equals_the_test_of_every_pair(eps):
+    """The pruned duplicate test against every pair: copies, pairs at and around ``eps`` in the first or a
+    later coordinate, differences that underflow, signed zeros, NaN in the first or a later coordinate,
+    equal first coordinates, and more doubtful pairs than rows (the ``complete`` flag)."""
+    from railopt.fast import genetic
+    rng = np.random.default_rng(11)
+    cases = 0
+    for trial in range(60):
+        n, m, nv = rng.integers(1, 30), rng.integers(1, 30), rng.integers(1, 5)
+        X = np.round(rng.standard_normal((n, nv)), int(rng.integers(0, 3)))      # many equal coordinates
+        Y = np.round(rng.standard_normal((m, nv)), int(rng.integers(0, 3)))
+        for A in (X, Y):
+            for _ in range(rng.integers(0, 4)):
+                i, j = rng.integers(0, len(A)), rng.integers(0, len(A))
+                v = rng.integers(0, nv)
+                A[i] = A[j]
+                A[i, v] += rng.choice([eps, -eps, eps * (1 + 1e-9), eps * (1 - 1e-9), 5e-324, 1e-170, 0.0])
+            if trial % 7 == 0:
+                A[rng.integers(0, len(A)), rng.integers(0, nv)] = np.nan
+            if trial % 5 == 0:
+                A[rng.integers(0, len(A))] = -0.0
+        if trial % 9 == 0:                          # a crowd at about eps: doubtful pairs beyond len(X)
+            X[:, 0] = 0.0
+            X[:, 1:] = 0.0
+            X[:, 0] = eps * np.arange(n)
+        for lower in (True, False):
+            got = genetic.near_rows(np.ascontiguousarray(X), np.ascontiguousarray(Y), lower, eps)
+            want = _near_rows_every_pair(X, Y, lower, eps)
+            assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1]) and got[2] == want[2], \
+                (trial, lower)
+            cases += got[0].any() + (len(got[1]) > 0) + (not got[2])
+    assert cases > 40

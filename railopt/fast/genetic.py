@@ -280,23 +280,67 @@ def tournament(P, F, CV, crowding):
 
 
 @njit(cache=True, nogil=True)
+def _first_term_ok(x0, z0, hi):
+    d = x0 - z0
+    return d * d <= hi
+
+
+@njit(cache=True, nogil=True)
 def near_rows(X, Y, lower, eps):
     """Rows of ``X`` within Euclidean distance ``eps`` of a row of ``Y`` (``lower``: of an earlier row of
     ``X`` itself, ``Y`` unused), decided on the sum of squares wherever it is clear of ``eps**2`` by a
     relative margin of 1e-6 (a zero sum is a duplicate at any ``eps >= 0``); the pairs too close to call
     are returned as ``(i, j)`` rows for the caller to decide with SciPy's ``cdist``, with ``False`` when
-    there were more than ``len(X)`` of them (then decide every row), and NaN distances never count."""
+    there were more than ``len(X)`` of them (then decide every row), and NaN distances never count.
+
+    The sum of squares starts with the first coordinate's square and never falls below a term it has
+    added, so only the pairs whose first square is at most ``hi`` are summed: in the rows sorted on
+    the first coordinate those are one run around ``X[i, 0]`` (the square of the rounded difference is
+    monotone on either side), found by two binary searches on that same test.  They are taken in row
+    order, so the rows found and the pairs returned are those of the test of every pair."""
     n, nv = X.shape
-    m = n if lower else Y.shape[0]
+    Z = X if lower else Y
+    m = Z.shape[0]
     near = np.zeros(n, dtype=np.bool_)
     doubt = np.full((n, 2), -1, dtype=np.int64)
     nd = 0
     hi, lo = (eps * (1.0 + 1e-6)) ** 2, (eps * (1.0 - 1e-6)) ** 2
+    order = np.argsort(Z[:, 0], kind="mergesort")         # NaN first coordinates last
+    key = Z[order, 0]
+    cand = np.empty(m, dtype=np.int64)
     for i in range(n):
-        for j in range(i if lower else m):
+        x0 = X[i, 0]
+        if x0 != x0:
+            continue                                        # NaN: every distance NaN
+        p = np.searchsorted(key, x0, side="left")          # keys below x0 before p
+        ga, gb = 0, p                                       # first key below x0 that passes: in [0, p]
+        while ga < gb:
+            mid = (ga + gb) // 2
+            if _first_term_ok(x0, key[mid], hi):
+                gb = mid
+            else:
+                ga = mid + 1
+        ha, hb = p, m                                       # first key from x0 up that fails: in [p, m]
+        while ha < hb:
+            mid = (ha + hb) // 2
+            if _first_term_ok(x0, key[mid], hi):
+                ha = mid + 1
+            else:
+                hb = mid
+        nc = 0
+        for q in range(ga, ha):
+            j = order[q]
+            if not lower or j < i:
+                cand[nc] = j
+                nc += 1
+        if nc == 0:
+            continue
+        cs = np.sort(cand[:nc])
+        for q in range(nc):
+            j = cs[q]
             s = 0.0
             for v in range(nv):
-                d = X[i, v] - (X[j, v] if lower else Y[j, v])
+                d = X[i, v] - Z[j, v]
                 s += d * d
             if s != s or s > hi:
                 continue

@@ -371,16 +371,17 @@ class ColumnNSGA2(LazyColumns, NSGA2):
         return Xp
 
     def _unique(self, X: np.ndarray, *others: np.ndarray) -> np.ndarray:
-        """``DuplicateElimination.do(pop, *others)`` on arrays."""
+        """``DuplicateElimination.do(pop, *others)`` on arrays.  pymoo drops the rows near an earlier row,
+        then, of the rest, those near a row of each of ``others`` in turn; each test is row by row, so
+        the same rows go when all are tested on ``X`` at once, against the ``others`` stacked."""
         if len(X) == 0:
             return X
-        X = X[~duplicate_rows(X, None, self.eliminate_duplicates.epsilon)]
-        for other in others:
-            if len(other) > 0:
-                if len(X) == 0:
-                    break
-                X = X[~duplicate_rows(X, other, self.eliminate_duplicates.epsilon)]
-        return X
+        eps = self.eliminate_duplicates.epsilon
+        near = duplicate_rows(X, None, eps)
+        rest = [o for o in others if len(o) > 0]
+        if rest:
+            near |= duplicate_rows(X, rest[0] if len(rest) == 1 else np.concatenate(rest), eps)
+        return X[~near]
 
     def _offspring(self, c: dict) -> np.ndarray:
         """The unique offspring of a generation (mating repeated until there are enough, or pymoo's
