@@ -249,7 +249,7 @@ def _population_rate(study, values, reps: int = 3) -> float:
     return population_size(values) / statistics.median(times)
 
 
-def bench_run(name: str = "modal_s4", rounds: int = 3, designs: int = 1000, seed: int = 5) -> dict:
+def bench_run(name: str = "modal_s4", rounds: int = 5, designs: int = 1000, seed: int = 5) -> dict:
     """Wall time of ``railopt run`` at the shipped settings, without and with the criterion refinement, and
     the share spent outside the evaluator; its references (passive optimum, F&S0, S0) are computed first,
     untimed, into a temporary results root, as ``make run`` finds them in ``results/`` after its first run.
