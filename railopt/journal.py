@@ -6,25 +6,31 @@ those evaluations and nothing else: resuming replays the algorithm from the
 seed and serves each evaluation from the journal (checking that the designs
 asked for are the recorded ones, bit for bit), then continues live.  The
 algorithm's state (population, survival data, random generator) is
-recomputed, not stored.
+recomputed, not stored; so a resume needs the same railopt, pymoo and NumPy
+and a machine that evaluates to the same bits (otherwise it is refused in one
+line, never continued from a different state).
 
 File layout (little-endian)::
 
     MAGIC
     record "META": JSON (fingerprint, run id, seed, references, shape n_var / n_obj / n_constr)
-    record "GENR": generation, evaluations so far, elapsed s, evaluation calls
-                   (per call: rows, then X, F, G as float64, row-major)
+    record "GENR": generation, evaluations so far, evaluation calls, elapsed s, bytes durable,
+                   evaluation failures so far, the first failure's message (UTF-8),
+                   then per call: rows, then X, F, G as float64, row-major
     record "GENR": ...
 
 A record is a 12-byte head (tag, payload length, CRC-32 of the payload) and
 its payload.  The first generation's record is written with the head through
-a temporary file, fsync and rename (:func:`railopt.results.atomic_write`);
-every later generation is one ``write`` appended to the file, which survives
-the process being killed at any point.  ``fdatasync`` runs at most once a
-second and at the end, so an operating-system crash loses at most the last
-second of generations; a record it leaves partly written (the last record,
-short or failing its CRC) is dropped on reading and those generations are
-computed again.  A damaged record anywhere else is a
+a temporary file, fsync and rename (:func:`railopt.results.atomic_write`),
+and the folder is synced; every later generation is one ``write`` appended to
+the file, which survives the process being killed at any point.
+``fdatasync`` follows within a second of every append (and at the end), so an
+operating-system crash loses at most the last second of generations.  Each
+record carries how many bytes of the file were durable when it was written:
+a record that is short, fails its CRC or is not a record, from the end of the
+durable part on, is what a crash leaves, so it and everything after it is
+dropped on reading (``Journal.torn``) and those generations are computed
+again.  A damaged record inside the durable part is a
 :class:`~railopt.results.CheckpointError`.
 """
 from __future__ import annotations
@@ -41,13 +47,14 @@ import numpy as np
 from .results import CheckpointError, json_safe
 
 __all__ = ["MAGIC", "Journal", "Generation", "header_bytes", "generation_bytes", "load_journal", "journal_meta",
-           "MAX_JOURNAL_BYTES"]
+           "count_generations", "MAX_JOURNAL_BYTES"]
 
 MAGIC = b"railopt checkpoint journal 1\n"
 #: a journal larger than this is not read
 MAX_JOURNAL_BYTES = 1 << 32
 _HEAD = struct.Struct("<4sII")              # tag, payload length, CRC-32 of the payload
-_GEN = struct.Struct("<IQId")               # generation, evaluations so far, evaluation calls, elapsed s
+#: generation, evaluations so far, evaluation calls, elapsed s, bytes durable, failures so far, message bytes
+_GEN = struct.Struct("<IQIdQQI")
 _ROWS = struct.Struct("<I")
 META, GENR = b"META", b"GENR"
 
@@ -60,6 +67,11 @@ class Generation:
     n_eval: int
     elapsed_s: float
     calls: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=list)
+    #: evaluation failures so far and the first one's message (``StudyProblem.failures``)
+    failures: int = 0
+    failure_message: str = ""
+    #: bytes of the file that were durable (synced) when this record was written
+    durable: int = 0
 
 
 @dataclass
@@ -71,6 +83,9 @@ class Journal:
     generations: list[Generation]
     size: int
     torn: bool = False
+    #: where the meta record ends, and where each generation's record ends
+    head: int = 0
+    ends: list[int] = field(default_factory=list)
 
 
 def _record(tag: bytes, payload: bytes) -> bytes:
@@ -83,9 +98,11 @@ def header_bytes(meta: Mapping[str, Any]) -> bytes:
 
 
 def generation_bytes(generation: int, n_eval: int, elapsed_s: float,
-                     calls: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> bytes:
+                     calls: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]], durable: int = 0,
+                     failures: int = 0, failure_message: str = "") -> bytes:
     """One generation's record."""
-    parts = [_GEN.pack(generation, n_eval, len(calls), elapsed_s)]
+    message = failure_message.encode("utf-8", "replace")
+    parts = [_GEN.pack(generation, n_eval, len(calls), elapsed_s, durable, failures, len(message)), message]
     for X, F, G in calls:
         parts.append(_ROWS.pack(len(X)))
         parts += [np.ascontiguousarray(a, dtype="<f8").tobytes() for a in (X, F, G)]
@@ -128,7 +145,7 @@ def _meta(path: Path, data: bytes) -> tuple[dict, int]:
         _bad(path, "the checkpoint's meta record is damaged or truncated")
     try:
         meta = json.loads(body)
-    except ValueError:
+    except (ValueError, RecursionError):
         _bad(path, "the checkpoint's meta record is not valid JSON")
     if not isinstance(meta, dict):
         _bad(path, "the checkpoint's meta record is not a mapping")
@@ -141,8 +158,10 @@ def _meta(path: Path, data: bytes) -> tuple[dict, int]:
 
 def _generation(path: Path, body: bytes, shape: list[int], expect: int) -> Generation:
     try:
-        g, n_eval, n_calls, elapsed = _GEN.unpack_from(body, 0)
-        at, calls = _GEN.size, []
+        g, n_eval, n_calls, elapsed, durable, failures, n_msg = _GEN.unpack_from(body, 0)
+        at = _GEN.size + n_msg
+        message = body[_GEN.size:at].decode("utf-8", "replace")
+        calls = []
         for _ in range(n_calls):
             (rows,) = _ROWS.unpack_from(body, at)
             at += _ROWS.size
@@ -161,35 +180,70 @@ def _generation(path: Path, body: bytes, shape: list[int], expect: int) -> Gener
         _bad(path, f"the record of generation {expect} does not match the journal's shape (damaged)")
     if g != expect:
         _bad(path, f"the journal holds generation {g} where generation {expect} belongs")
-    return Generation(int(g), int(n_eval), float(elapsed), calls)
+    return Generation(int(g), int(n_eval), float(elapsed), calls, int(failures), message, int(durable))
 
 
 def load_journal(path: str | Path) -> Journal:
-    """The journal at ``path``, checked record by record; a partly written last record is dropped
-    (``torn``), any other unreadable or damaged content is a :class:`CheckpointError` (one line).  The
-    file is not changed."""
+    """The journal at ``path``, checked record by record; the file is not changed.
+
+    The first record that is short, fails its CRC or is not a record ends the journal: if no later
+    record says it was already durable (synced) when that later record was written, it is what a
+    crash left, and it and the rest are dropped (``torn``); otherwise, and in the head and the first
+    record (written and synced together), it is damage, a :class:`CheckpointError` (one line)."""
     path = Path(path)
     data = _read(path)
     meta, at = _meta(path, data)
-    gens: list[Generation] = []
+    head, gens, ends = at, [], []
     torn = False
     while at < len(data):
-        if len(data) - at < _HEAD.size:
-            torn = True
+        head = _HEAD.unpack_from(data, at) if len(data) - at >= _HEAD.size else None
+        end = at + _HEAD.size + head[1] if head else len(data) + 1
+        body = data[at + _HEAD.size:end] if end <= len(data) else None
+        if body is not None and head[0] == GENR and zlib.crc32(body) == head[2]:
+            gens.append(_generation(path, body, meta["shape"], len(gens) + 1))
+            at = end
+            ends.append(at)
+            continue
+        if gens and not _durable_later(data, end, at):
+            torn = True                     # what a crash leaves after the durable part
             break
+        if body is None:
+            _bad(path, f"the checkpoint is cut inside generation {len(gens) + 1}'s record, which was "
+                 "already durable (damaged)")
+        if head[0] != GENR:
+            _bad(path, f"the checkpoint holds an unknown record {head[0]!r} after generation {len(gens)} (damaged)")
+        _bad(path, f"the record of generation {len(gens) + 1} fails its CRC-32 (altered or damaged)")
+    return Journal(meta, gens, at, torn, head, ends)
+
+
+def _durable_later(data: bytes, at: int, bad: int) -> bool:
+    """Whether a sound record from ``at`` on says that byte ``bad`` was durable when it was written."""
+    while 0 <= at <= len(data) - _HEAD.size:
         tag, n, crc = _HEAD.unpack_from(data, at)
-        end = at + _HEAD.size + n
-        if end > len(data) or (end == len(data) and zlib.crc32(data[at + _HEAD.size:end]) != crc):
-            torn = True                     # the last record, partly written
-            break
-        if tag != GENR:
-            _bad(path, f"the checkpoint holds an unknown record {tag!r} after generation {len(gens)} (damaged)")
-        body = data[at + _HEAD.size:end]
-        if zlib.crc32(body) != crc:
-            _bad(path, f"the record of generation {len(gens) + 1} fails its CRC-32 (altered or damaged)")
-        gens.append(_generation(path, body, meta["shape"], len(gens) + 1))
-        at = end
-    return Journal(meta, gens, at, torn)
+        body = data[at + _HEAD.size:at + _HEAD.size + n]
+        if tag != GENR or len(body) < n or zlib.crc32(body) != crc or len(body) < _GEN.size:
+            return False
+        if _GEN.unpack_from(body, 0)[4] > bad:
+            return True
+        at += _HEAD.size + n
+    return False
+
+
+def count_generations(path: str | Path) -> int | None:
+    """How many generation records the journal at ``path`` holds (their heads walked, not checked), or
+    None where it cannot be read."""
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read()
+        at, n = _meta(Path(path), data)[1], 0
+        while len(data) - at >= _HEAD.size:
+            tag, length, _ = _HEAD.unpack_from(data, at)
+            if tag != GENR or at + _HEAD.size + length > len(data):
+                break
+            at, n = at + _HEAD.size + length, n + 1
+        return n
+    except (OSError, CheckpointError, struct.error):
+        return None
 
 
 def journal_meta(path: str | Path) -> dict | None:

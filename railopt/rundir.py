@@ -41,7 +41,7 @@ from typing import Mapping
 from .results import CHECKPOINT
 
 __all__ = ["RunFolder", "RunFolderError", "recover", "verify", "oserror", "is_run_folder", "RESULT_FILES", "LOCK", "KILL_COMMIT_ENV",
-           "new_run_id", "file_digest"]
+           "new_run_id", "file_digest", "fsync_dir"]
 
 LOCK = ".railopt.lock"
 RUN_JSON = "run.json"
@@ -102,6 +102,14 @@ def _checkpoint_run_id(out: Path) -> tuple[bool, str | None]:
     return True, rid if isinstance(rid, str) else None
 
 
+def _beyond(journal: Path, generations) -> bool:
+    """Whether the journal holds more generations than the committed result (a resume that went on past
+    it, then stopped)."""
+    from .journal import count_generations
+    n = count_generations(journal)
+    return n is not None and isinstance(generations, int) and n > generations
+
+
 def is_run_folder(out: Path) -> bool:
     """True for a folder railopt wrote (lock file, railopt run.json or checkpoint)."""
     return (out / LOCK).exists() or _read_run_json(out) is not None or (out / CHECKPOINT).exists()
@@ -137,7 +145,7 @@ def recover(out: Path) -> list[str]:
             tmp.unlink(missing_ok=True)
             done.append(f"removed {tmp.name}")
     if done:
-        _fsync_dir(out)
+        fsync_dir(out)
     return done
 
 
@@ -165,7 +173,8 @@ def _kill() -> None:
     os.kill(os.getpid(), signal.SIGKILL)
 
 
-def _fsync_dir(path: Path) -> None:
+def fsync_dir(path: Path) -> None:
+    """fsync a folder (its entries: a rename into it made durable); errors ignored."""
     try:
         fd = os.open(path, os.O_RDONLY)
     except OSError:
@@ -273,7 +282,8 @@ class RunFolder:
                                  "another --out")
         has_ckpt, ckpt_id = _checkpoint_run_id(out)
         info = _read_run_json(out)
-        self.interrupted = has_ckpt and (info is None or info.get("run_id") != ckpt_id)
+        self.interrupted = has_ckpt and (info is None or info.get("run_id") != ckpt_id
+                                         or _beyond(out / CHECKPOINT, info.get("generations")))
         if not self.resume and self.interrupted and not self.force:
             self.close(discard=True)
             raise RunFolderError(f"{out}: holds the checkpoint of an interrupted run; continue it with --resume, "
@@ -334,7 +344,7 @@ class RunFolder:
             if os.environ.get(KILL_COMMIT_ENV) == "staged":
                 _kill()
             atomic_write(stage / _JOURNAL, json.dumps({"files": order}).encode())
-            _fsync_dir(stage)
+            fsync_dir(stage)
         except OSError as exc:
             shutil.rmtree(stage, ignore_errors=True)
             raise oserror(self.out, exc, "write the results") from None
@@ -344,6 +354,6 @@ class RunFolder:
             if kill_at is not None and i == kill_at:
                 _kill()
             os.replace(stage / name, self.out / name)
-        _fsync_dir(self.out)
+        fsync_dir(self.out)
         shutil.rmtree(stage, ignore_errors=True)
         return info

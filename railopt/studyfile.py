@@ -178,6 +178,15 @@ class Study:
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         return np.array([f.lo for f in self.free]), np.array([f.hi for f in self.free])
 
+    @functools.cached_property
+    def scaling(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(log-scaled mask, lower bounds, upper bounds) of the free parameters, read-only, made once
+        (what :func:`railopt.optimize.problem.decode` reads for every population)."""
+        out = (np.array([f.log for f in self.free], dtype=bool), *self.bounds)
+        for a in out:
+            a.setflags(write=False)
+        return out
+
 
 def unit_tag(unit: str) -> str:
     """The unit as it is written in a CSV column name (``N s/m`` -> ``Ns_per_m``)."""

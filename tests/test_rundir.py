@@ -161,27 +161,36 @@ def test_lock_is_exclusive_within_one_process(tmp_path):
 
 # ----------------------------------------------------------------------------- damaged and altered checkpoints
 
-def _interrupted(tmp_path, gen=2) -> Path:
+def _interrupted(tmp_path, gen=3) -> Path:
     res = run_study(study(tmp_path, "i"), progress=False, stop_after=gen)
     assert not res.completed
     return res.out
 
 
-def _rewrite(path: Path, change) -> None:
-    """Re-write a journal after ``change(meta, generations)`` with valid CRCs (a deliberate alteration)."""
+def _rewrite(path: Path, change=lambda m, g: None) -> None:
+    """Re-write a journal after ``change(meta, generations)`` with valid CRCs (a deliberate alteration), each
+    record saying that the file up to it was durable (as if synced every generation)."""
     j = jl.load_journal(path)
     change(j.meta, j.generations)
-    path.write_bytes(jl.header_bytes(j.meta) + b"".join(jl.generation_bytes(g.generation, g.n_eval, g.elapsed_s,
-                                                                            g.calls) for g in j.generations))
+    data = jl.header_bytes(j.meta)
+    for g in j.generations:
+        data += jl.generation_bytes(g.generation, g.n_eval, g.elapsed_s, g.calls, len(data), g.failures,
+                                    g.failure_message)
+    path.write_bytes(data)
 
 
-def _first_record_end(path: Path) -> int:
-    """Where the first generation's record ends (the second begins)."""
-    data = path.read_bytes()
-    at = len(jl.MAGIC)
-    for _ in range(2):
-        at += 12 + int.from_bytes(data[at + 4:at + 8], "little")
-    return at
+def _record_end(path: Path, k: int) -> int:
+    """Where generation ``k``'s record ends."""
+    return jl.load_journal(path).ends[k - 1]
+
+
+def _synced_then(f):
+    """``f`` applied to a journal re-written as synced every generation (so damage before its last record
+    is inside the durable part)."""
+    def apply(p):
+        _rewrite(p)
+        f(p)
+    return apply
 
 
 def _edit(gen: int, call: int, which: int, f):
@@ -204,10 +213,12 @@ DAMAGE = {
     "truncated_in_meta": lambda p: p.write_bytes(p.read_bytes()[:len(jl.MAGIC) + 20]),
     "meta_bytes_changed": lambda p: p.write_bytes(p.read_bytes()[:len(jl.MAGIC) + 14] + b"#"
                                                   + p.read_bytes()[len(jl.MAGIC) + 15:]),
-    "first_record_bytes_changed": lambda p: p.write_bytes(p.read_bytes()[:_first_record_end(p) - 40] + b"\xff" * 8
-                                                          + p.read_bytes()[_first_record_end(p) - 32:]),
-    "unknown_record": lambda p: p.write_bytes(p.read_bytes()[:_first_record_end(p)] + b"JUNK"
-                                              + p.read_bytes()[_first_record_end(p) + 4:]),
+    "first_record_bytes_changed": lambda p: p.write_bytes(p.read_bytes()[:_record_end(p, 1) - 40] + b"\xff" * 8
+                                                          + p.read_bytes()[_record_end(p, 1) - 32:]),
+    "second_record_bytes_changed": _synced_then(lambda p: p.write_bytes(
+        p.read_bytes()[:_record_end(p, 2) - 40] + b"\xff" * 8 + p.read_bytes()[_record_end(p, 2) - 32:])),
+    "unknown_record": _synced_then(lambda p: p.write_bytes(p.read_bytes()[:_record_end(p, 1)] + b"JUNK"
+                                                           + p.read_bytes()[_record_end(p, 1) + 4:])),
     "generation_skipped": lambda p: _rewrite(p, lambda m, g: setattr(g[1], "generation", 3)),
     "n_eval_wrong": lambda p: _rewrite(p, lambda m, g: setattr(g[1], "n_eval", g[1].n_eval + 1)),
     "shape_wrong": lambda p: _rewrite(p, lambda m, g: m.update(shape=[m["shape"][0], m["shape"][1],
@@ -329,55 +340,130 @@ def _generations(rng, shape=(3, 2, 4), n=3):
     return gens
 
 
-def test_a_journal_reads_back_bit_for_bit_and_any_cut_drops_only_the_torn_record(tmp_path):
-    """Every array bit for bit (signed zeros, subnormals), and a file cut at any byte after its meta record
-    (a write the process or the machine did not finish) reads back as its complete generations."""
+def test_a_journal_reads_back_bit_for_bit_and_what_a_crash_leaves_is_dropped(tmp_path):
+    """Every array bit for bit (signed zeros, subnormals), failures and their message; a file cut at any byte
+    after its first record reads back as its complete generations; damage is an error inside the durable
+    part (the head, the first record, a record a later one says was synced) and dropped after it."""
     rng = np.random.default_rng(4)
     meta = {"shape": [3, 2, 4], "fingerprint": "ab", "run_id": "r\u00e9", "penalty_J1sup": float("nan")}
-    gens = _generations(rng)
+    gens = _generations(rng, n=4)
     head = jl.header_bytes(meta)
-    records = [jl.generation_bytes(g.generation, g.n_eval, g.elapsed_s, g.calls) for g in gens]
+    records, at = [], len(head)
+    for k, g in enumerate(gens):                 # generation 3 says that generation 2 was synced
+        records.append(jl.generation_bytes(g.generation, g.n_eval, g.elapsed_s, g.calls,
+                                           at if k == 2 else 0, k, "LinAlgError: \u00e9" if k else ""))
+        at += len(records[-1])
     data = head + b"".join(records)
     p = tmp_path / "checkpoint.journal"
     p.write_bytes(data)
     j = jl.load_journal(p)
     assert j.meta == rs.json_safe(meta) and jl.journal_meta(p) == j.meta and j.size == len(data) and not j.torn
+    assert jl.count_generations(p) == 4 and [g.failures for g in j.generations] == [0, 1, 2, 3]
+    assert j.generations[1].failure_message == "LinAlgError: \u00e9" and j.generations[2].durable == len(head) + \
+        len(records[0]) + len(records[1])
     for a, b in zip(j.generations, gens):
         assert (a.generation, a.n_eval, a.elapsed_s) == (b.generation, b.n_eval, b.elapsed_s)
         assert len(a.calls) == len(b.calls)
         for ca, cb in zip(a.calls, b.calls):
             assert all(x.shape == y.shape and x.tobytes() == y.tobytes() for x, y in zip(ca, cb))
     ends = np.cumsum([len(head)] + [len(r) for r in records])
-    for cut in range(len(head), len(data) + 1):
+    assert list(ends[1:]) == j.ends
+    for cut in range(ends[1], len(data) + 1):
         p.write_bytes(data[:cut])
         j = jl.load_journal(p)
         complete = int(np.searchsorted(ends, cut, side="right")) - 1
         assert len(j.generations) == complete and j.size == ends[complete] and j.torn == (cut != ends[complete])
-    for cut in (0, len(jl.MAGIC) - 1, len(jl.MAGIC) + 5, len(head) - 1):
+    for cut in (0, len(jl.MAGIC) - 1, len(jl.MAGIC) + 5, len(head) + 5, ends[1] - 1):
         p.write_bytes(data[:cut])
         with pytest.raises(rs.CheckpointError):
             jl.load_journal(p)
-    flipped = bytearray(data)
-    flipped[ends[1] - 3] ^= 0x01                     # inside generation 1, with generation 2 after it: damage
-    p.write_bytes(bytes(flipped))
+
+    def flipped(at):
+        d = bytearray(data)
+        d[at] ^= 0x01
+        p.write_bytes(bytes(d))
+    flipped(ends[1] - 3)                          # inside generation 1 (written with the head, synced)
     with pytest.raises(rs.CheckpointError, match="generation 1 fails its CRC-32"):
         jl.load_journal(p)
+    flipped(ends[2] - 3)                          # inside generation 2, which generation 3 says was synced
+    with pytest.raises(rs.CheckpointError, match="generation 2 fails its CRC-32"):
+        jl.load_journal(p)
+    for at in (ends[3] - 3, ends[4] - 3):         # generations 3 and 4: after the durable part
+        flipped(at)
+        j = jl.load_journal(p)
+        assert j.torn and len(j.generations) == (2 if at < ends[3] else 3)
+    p.write_bytes(data[:ends[2]] + bytes(len(data) - ends[2]))       # written back as zeros
+    assert jl.load_journal(p).torn and len(jl.load_journal(p).generations) == 2
+    p.write_bytes(data + data)                    # two journals end to end: the second is not a record
+    assert len(jl.load_journal(p).generations) == 4 and jl.load_journal(p).torn
+    p.write_bytes(jl.MAGIC + jl._record(jl.META, b"[" * 100000 + b"]" * 100000))
+    with pytest.raises(rs.CheckpointError, match="not valid JSON"):
+        jl.load_journal(p)
+    assert jl.journal_meta(p) is None
 
 
-def test_a_torn_last_record_is_computed_again_to_the_uninterrupted_front(tmp_path, full):
+TORN = {
+    "half_written": lambda p, j: p.write_bytes(p.read_bytes()[:j.size - 100]),
+    "zero_tail": lambda p, j: p.write_bytes(p.read_bytes()[:j.ends[1]] + bytes(j.size - j.ends[1])),
+    "last_crc": lambda p, j: p.write_bytes(p.read_bytes()[:j.size - 9] + b"\xff" + p.read_bytes()[j.size - 8:]),
+    "zeros_after": lambda p, j: p.write_bytes(p.read_bytes()[:j.ends[1]] + bytes(40)),
+}
+
+
+@pytest.mark.parametrize("kind", sorted(TORN))
+def test_a_torn_tail_is_computed_again_to_the_uninterrupted_front(tmp_path, full, kind):
+    """What a crash leaves after the durable part (a record half written, zeros where generation 3 was
+    being written back, a damaged last record): dropped, that generation computed again."""
     out = _interrupted(tmp_path, gen=3)
     p = out / "checkpoint.journal"
-    j = jl.load_journal(p)
-    p.write_bytes(p.read_bytes()[:j.size - 100])      # generation 3's record half written
-    assert len(jl.load_journal(p).generations) == 2
+    TORN[kind](p, jl.load_journal(p))
+    back = jl.load_journal(p)
+    assert back.torn and len(back.generations) == 2
     logged = []
     res = run_study(study(tmp_path, "i"), progress=False, resume=True, log=logged.append)
     assert res.completed and res.info["resumed_from_generation"] == 2
     assert any("partly written" in m for m in logged), logged
     for name in ("front.csv", "criteria.csv"):
         assert (out / name).read_bytes() == (full.out / name).read_bytes(), name
-    assert [g.generation for g in jl.load_journal(p).generations] == [1, 2, 3, 4]
+    j = jl.load_journal(p)
+    assert [g.generation for g in j.generations] == [1, 2, 3, 4] and not j.torn
     assert rundir.verify(out) is None
+
+
+@pytest.mark.parametrize("gens", [2, 6])
+def test_resume_with_other_generations_equals_a_run_of_that_many(tmp_path, gens):
+    """``--gens`` may change on resume: fewer than the journal holds (the replay stops there) or more."""
+    out = _interrupted(tmp_path, gen=3)
+    res = run_study(study(tmp_path, "i", gens=gens), progress=False, resume=True)
+    ref = run_study(study(tmp_path, "ref", gens=gens), progress=False)
+    assert res.completed and res.info["generations"] == gens == ref.info["generations"]
+    assert res.info["resumed_from_generation"] == min(gens, 3)
+    assert res.info["evaluations"] == ref.info["evaluations"]
+    for name in ("front.csv", "criteria.csv"):
+        assert (out / name).read_bytes() == (ref.out / name).read_bytes(), name
+    assert len(jl.load_journal(out / "checkpoint.journal").generations) == max(gens, 3)
+
+
+def test_a_resume_killed_beyond_its_committed_result_counts_as_interrupted(tmp_path):
+    """A committed run of 2 generations resumed to 4 and killed after 3 (same run id as run.json): the folder
+    holds an interrupted run, so a plain run is refused."""
+    out = tmp_path / "e"
+    r = cli(ARGS[:2] + ["--pop", "16", "--gens", "2", "--no-progress", *SETS, "--out", str(out)])
+    assert r.returncode == 0, r.stderr
+    r = cli(ARGS[:2] + ["--pop", "16", "--gens", "4", "--no-progress", *SETS, "--out", str(out), "--resume"],
+            env={KILL_AFTER_ENV: "3"})
+    assert r.returncode == -9, r.stderr
+    before = snapshot(out)
+    r = cli(ARGS[:2] + ["--pop", "16", "--gens", "4", "--no-progress", *SETS, "--out", str(out)])
+    assert r.returncode == 2 and "interrupted run" in one_line(r.stderr)
+    assert snapshot(out) == before
+
+
+def test_an_old_snapshot_checkpoint_is_refused_on_resume(tmp_path):
+    out = _interrupted(tmp_path, gen=2)
+    (out / "checkpoint.journal").rename(out / "checkpoint.npz")
+    r = CliRunner().invoke(app, ARGS + ["--out", str(out), "--resume"])
+    assert r.exit_code == 2 and "earlier railopt" in one_line(r.stderr)
 
 
 def test_a_failed_journal_sync_is_one_line(tmp_path, monkeypatch):

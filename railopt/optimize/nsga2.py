@@ -319,8 +319,9 @@ class ColumnNSGA2(LazyColumns, NSGA2):
     _KEYS = ("X", "F", "G", "H", "CV", "FEAS", "crowding", "rank", "n_gen", "n_iter")
     #: the survival data pymoo keeps in ``Individual.data``
     _DATA = SURVIVAL_DATA
-    #: every feasible survivor carries the rank of the survival that kept it (``runner.front_size``)
-    ranks_survivors = True
+    #: every feasible survivor carries the rank of the survival that kept it (``runner.front_size``), and
+    #: pymoo's feasibility is ``CV <= 0`` (its ``cv_eps`` 0), the runner's
+    ranks_survivors = _CV["cv_eps"] == 0
 
     def population_arrays(self) -> dict | None:
         """What ``railopt.optimize.runner.population_arrays`` reads from ``pop``, from the columns

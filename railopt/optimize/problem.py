@@ -69,10 +69,9 @@ def encode(study: Study, X: np.ndarray) -> np.ndarray:
 def decode(study: Study, Z: np.ndarray) -> np.ndarray:
     """Decision variables -> physical parameters, clipped to the study bounds."""
     Z = np.atleast_2d(np.asarray(Z, dtype=float))
-    log = np.array([f.log for f in study.free], dtype=bool)
+    log, lo, hi = study.scaling
     X = Z.copy()
     X[:, log] = 10.0 ** Z[:, log]
-    lo, hi = study.bounds
     return np.clip(X, lo, hi)
 
 

@@ -43,6 +43,7 @@ import math
 import os
 import platform
 import signal
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -61,7 +62,7 @@ from .. import results as rs
 from ..distributed import open_client
 from ..evaluator import evaluate_study
 from ..journal import Journal
-from ..rundir import RunFolder, RunFolderError
+from ..rundir import RunFolder, RunFolderError, fsync_dir
 from ..rundir import oserror as rundir_oserror
 from ..study import Study, StudyError
 from . import criteria as crit
@@ -226,8 +227,9 @@ def _writer() -> ThreadPoolExecutor:
 class Recorder(Callback):
     """After each generation: a compact history row, the generation's journal record, the progress line.
 
-    ``replay``: the journal a resumed run replays (its generations get their recorded elapsed time
-    and are not written again; the journal is opened for appending after the last of them).
+    ``replay``: the journal a resumed run replays (its generations get their recorded elapsed time and
+    failures and are not written again; the journal is opened for appending after the last of them,
+    or after generation ``gens`` where that comes first).
     """
 
     def __init__(self, study: Study, problem: StudyProblem, folder: RunFolder, meta: dict, progress: bool,
@@ -236,7 +238,7 @@ class Recorder(Callback):
         self.study, self.problem, self.folder, self.meta = study, problem, folder, meta
         self.history: list[dict] = []
         self.replay = replay
-        self.replayed = len(replay.generations) if replay is not None else 0
+        self.replayed = min(len(replay.generations), study.optimizer.gens) if replay is not None else 0
         self.elapsed0 = 0.0
         self.stop_after = stop_after
         if progress is True:    # bar on a terminal, one line per generation elsewhere (railopt.progress)
@@ -246,7 +248,9 @@ class Recorder(Callback):
         self.t0 = time.perf_counter()
         self._fd: int | None = None
         self._pending = None
-        self._synced = 0.0
+        self._wake: threading.Event | None = None
+        self._synced = 0.0              # when the last fdatasync ended
+        self._durable = 0               # the bytes it made durable
         if study.optimizer.checkpoint:
             problem.recorded = []
         kill = os.environ.get(KILL_AFTER_ENV)
@@ -263,10 +267,10 @@ class Recorder(Callback):
         if replayed:
             rec = self.replay.generations[g - 1]
             elapsed = rec.elapsed_s
-            if g == self.replayed or g >= self.study.optimizer.gens:    # the replay's population, checked
+            if g == self.replayed:                  # the replay's population, checked; live from here on
                 self._verify(arrays)
-            if g == self.replayed:                  # the last recorded generation: live from here on
                 self.elapsed0, self.t0 = elapsed, time.perf_counter()
+                self.problem.failures, self.problem.failure_message = rec.failures, rec.failure_message
         else:
             elapsed = self.elapsed()
         row = {"generation": g, "evaluations": int(algorithm.evaluator.n_eval), "feasible": int(feas.sum()),
@@ -293,77 +297,99 @@ class Recorder(Callback):
 
     def _verify(self, arrays: dict[str, np.ndarray]) -> None:
         """The population the replay reached, re-evaluated: its recorded objectives and constraints must be
-        those of its designs (a journal altered with valid CRCs, or another model, fails here)."""
+        those of its designs (another model, or a journal altered with valid CRCs in a way that reaches
+        the population, fails here)."""
         if not reproduces(self.problem, arrays["X"], arrays["F"], arrays["G"]):
             raise rs.CheckpointError(f"{self.folder.checkpoint}: the replayed population's recorded objectives or "
                                      "constraints are not those of its designs; run without --resume (and --force) "
                                      "to start again")
 
     def _append(self, g: int, n_eval: int, elapsed: float, calls: list, last: bool) -> None:
-        """Append generation ``g``'s record (the first with the journal's head, written atomically);
-        fdatasync on the writer thread once :data:`SYNC_INTERVAL_S` has passed, and at the last."""
-        record = journal.generation_bytes(g, n_eval, elapsed, calls)
+        """Append generation ``g``'s record (the first with the journal's head, written atomically), with
+        an fdatasync on the writer thread due :data:`SYNC_INTERVAL_S` after the last one, or now at the
+        last generation."""
+        p = self.problem
+        record = journal.generation_bytes(g, n_eval, elapsed, calls, self._durable, p.failures, p.failure_message)
         try:
             if self._fd is None:
                 self._open(record)
             else:
-                view = memoryview(record)
-                while view:
-                    view = view[os.write(self._fd, view):]
+                _write_all(self._fd, record)
         except OSError as exc:
             raise self._write_error(exc) from None
-        now = time.perf_counter()
         if last:
             self.flush()
-        elif now - self._synced >= SYNC_INTERVAL_S and (self._pending is None or self._pending.done()):
+        elif self._pending is None or self._pending.done():     # else the sync due covers this record too
             self._check()
-            self._pending, self._synced = _writer().submit(_fdatasync, self._fd), now
+            self._wake = threading.Event()
+            self._pending = _writer().submit(self._sync_at, self._fd, self._synced + SYNC_INTERVAL_S, self._wake)
+
+    def _sync_at(self, fd: int, due: float, wake: threading.Event) -> None:
+        """On the writer thread: fdatasync at ``due`` (or when woken), recording what it made durable."""
+        wake.wait(max(0.0, due - time.perf_counter()))
+        size = os.fstat(fd).st_size
+        _fdatasync(fd)
+        self._synced, self._durable = time.perf_counter(), size
 
     def _open(self, record: bytes) -> None:
-        """The journal opened for appending: a new one holding ``record`` after its head, or (resumed)
-        the replayed one, cut after its last complete record, with ``record`` appended."""
+        """The journal opened for appending: a new one holding ``record`` after its head (written, synced
+        and renamed, then the folder synced), or (resumed) the replayed one, cut after its last sound
+        record and synced, with ``record`` appended."""
         path = self.folder.checkpoint
         self.folder.mark_written()
         if self.replay is None:
             rs.atomic_write(path, journal.header_bytes({**self.meta, "run_id": self.folder.run_id}) + record)
+            fsync_dir(path.parent)
             self._fd = os.open(path, os.O_WRONLY | os.O_APPEND | getattr(os, "O_CLOEXEC", 0))
-            self._synced = time.perf_counter()
+            self._synced, self._durable = time.perf_counter(), os.fstat(self._fd).st_size
             return
         fd = os.open(path, os.O_WRONLY | getattr(os, "O_CLOEXEC", 0))
         try:
-            os.ftruncate(fd, self.replay.size)
+            os.ftruncate(fd, self.replay_size())
+            _fdatasync(fd)
             os.lseek(fd, 0, os.SEEK_END)
         except OSError:
             os.close(fd)
             raise
         self._fd = fd
-        view = memoryview(record)
-        while view:
-            view = view[os.write(fd, view):]
+        self._synced, self._durable = time.perf_counter(), os.fstat(fd).st_size
+        _write_all(fd, record)
+
+    def replay_size(self) -> int:
+        """Where the journal is cut before the first live record: after the last replayed generation."""
+        return self.replay.ends[self.replayed - 1] if self.replayed else self.replay.head
 
     def _check(self) -> None:
-        """Raise the error of the last fdatasync, if it failed."""
-        pending, self._pending = self._pending, None
-        if pending is not None:
-            try:
-                pending.result()
-            except OSError as exc:
-                raise self._write_error(exc) from None
+        """Wait for the fdatasync in flight and raise its error, if it failed."""
+        pending = self._pending
+        if pending is None:
+            return
+        try:
+            pending.result()
+        except OSError as exc:
+            self._pending = None
+            raise self._write_error(exc) from None
+        self._pending = None
 
     def flush(self) -> None:
-        """Make the journal durable: wait for the fdatasync in flight, then one more; a failure is a
-        :class:`StudyError` on ``--out``."""
+        """Make the journal durable now: wake the fdatasync due and wait for it, then one more; a failure
+        is a :class:`StudyError` on ``--out``."""
+        if self._wake is not None:
+            self._wake.set()
         self._check()
         if self._fd is not None:
             try:
+                size = os.fstat(self._fd).st_size
                 _fdatasync(self._fd)
             except OSError as exc:
                 raise self._write_error(exc) from None
-            self._synced = time.perf_counter()
+            self._synced, self._durable = time.perf_counter(), size
 
     def close(self) -> None:
         """Close the journal (after :meth:`flush`, or after an error that wins over its writes)."""
-        with contextlib.suppress(Exception):
+        if self._wake is not None:
+            self._wake.set()
+        with contextlib.suppress(BaseException):
             self._check()
         if self._fd is not None:
             with contextlib.suppress(OSError):
@@ -373,6 +399,12 @@ class Recorder(Callback):
     def _write_error(self, exc: OSError) -> StudyError:
         """A failed journal write as one line on ``--out``."""
         return StudyError(self.study.path, "--out", str(rundir_oserror(self.folder.out, exc, "write the checkpoint")))
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view):]
 
 
 # ----------------------------------------------------------------------------- front
@@ -612,6 +644,10 @@ def _locked(study: Study, out: Path, resume: bool, force: bool):
 def _load_state(study: Study, folder: RunFolder, log) -> Journal | None:
     """The journal to resume from (every record checked), or None when there is none."""
     ckpt = folder.checkpoint
+    if not ckpt.exists() and (folder.out / "checkpoint.npz").exists():
+        raise StudyError(study.path, "--resume", f"{folder.out / 'checkpoint.npz'} is a checkpoint of an earlier "
+                         "railopt (a snapshot, not a journal), which this one cannot continue; run without --resume "
+                         "(and --force) to start again")
     if not ckpt.exists():
         if log:
             log(f"no checkpoint in {folder.out}; starting from generation 1")
@@ -686,8 +722,8 @@ def run_study(study: Study, *, resume: bool = False, force: bool = False, progre
                 raise StudyError(study.path, "--resume", str(exc)) from None
             if isinstance(meta0.get("run_id"), str):
                 folder.run_id = meta0["run_id"]
-            resumed_from = len(state.generations)
-            elapsed0 = state.generations[-1].elapsed_s if state.generations else 0.0
+            resumed_from = min(len(state.generations), study.optimizer.gens)
+            elapsed0 = state.generations[resumed_from - 1].elapsed_s if resumed_from else 0.0
             problem.replay([(gen.generation, *call) for gen in state.generations for call in gen.calls])
         recorder = Recorder(study, problem, folder, meta, progress, state, stop_after)
         algorithm.setup(problem, termination=("n_gen", study.optimizer.gens), seed=study.seed, callback=recorder,
@@ -702,8 +738,8 @@ def run_study(study: Study, *, resume: bool = False, force: bool = False, progre
                 raise StudyError(study.path, "--resume", str(exc)) from None
             except ReplayMismatch as exc:
                 raise StudyError(study.path, "--resume", f"{ckpt}: the run does not replay: generation {exc.args[0]} "
-                                 "asks for other designs than the checkpoint recorded (another railopt or pymoo "
-                                 "version?); run without --resume (and --force) to start again") from None
+                                 "asks for other designs than the checkpoint recorded (another railopt, pymoo or NumPy, "
+                                 "or another machine?); run without --resume (and --force) to start again") from None
             finally:
                 recorder.close()
         except Interrupted:
