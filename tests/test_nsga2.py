@@ -263,24 +263,30 @@ def test_warm_up_compiles_the_signatures_the_generation_uses():
 
 
 def _near_rows_every_pair(X, Y, lower, eps):
-    """The duplicate test of every pair, in row order (what ``near_rows`` prunes), in plain Python."""
+    """The duplicate test of every pair (what ``near_rows`` prunes), on the whole distance table at once:
+    the sums of squares in coordinate order, then per row the pairs in row order up to its first clear
+    duplicate (the doubtful ones before it kept, at most ``len(X)`` in all)."""
     n = len(X)
     Z = X if lower else Y
-    near, doubt = np.zeros(n, dtype=bool), []
+    D = X[:, None, :] - Z[None, :, :]
+    S = np.zeros(D.shape[:2])
+    for v in range(X.shape[1]):
+        S = S + D[:, :, v] * D[:, :, v]
     hi, lo = (eps * (1.0 + 1e-6)) ** 2, (eps * (1.0 - 1e-6)) ** 2
+    with np.errstate(invalid="ignore"):
+        clear = (S <= 0.0) | (S < lo)
+        doubtful = (S <= hi) & ~clear
+    if lower:
+        below = np.tri(n, len(Z), -1, dtype=bool)
+        clear, doubtful = clear & below, doubtful & below
+    near, doubt = np.zeros(n, dtype=bool), []
     for i in range(n):
-        for j in range(i if lower else len(Z)):
-            s = 0.0
-            for v in range(X.shape[1]):
-                d = X[i, v] - Z[j, v]
-                s += d * d
-            if s != s or s > hi:
-                continue
-            if s <= 0.0 or s < lo:
-                near[i] = True
-                break
+        first = np.flatnonzero(clear[i])
+        stop = first[0] if len(first) else len(Z)
+        near[i] = len(first) > 0
+        for j in np.flatnonzero(doubtful[i, :stop]):
             if len(doubt) == n:
-                return near, np.array(doubt, dtype=np.int64).reshape(-1, 2), False
+                return None, None, False
             doubt.append((i, j))
     return near, np.array(doubt, dtype=np.int64).reshape(-1, 2), True
 
@@ -314,7 +320,8 @@ def test_near_rows_equals_the_test_of_every_pair(eps):
         for lower in (True, False):
             got = genetic.near_rows(np.ascontiguousarray(X), np.ascontiguousarray(Y), lower, eps)
             want = _near_rows_every_pair(X, Y, lower, eps)
-            assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1]) and got[2] == want[2], \
-                (trial, lower)
+            assert got[2] == want[2], (trial, lower)
+            if want[2]:                             # complete: the rows and the doubtful pairs
+                assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1]), (trial, lower)
             cases += got[0].any() + (len(got[1]) > 0) + (not got[2])
     assert cases > 40
