@@ -280,12 +280,6 @@ def tournament(P, F, CV, crowding):
 
 
 @njit(cache=True, nogil=True)
-def _first_term_ok(x0, z0, hi):
-    d = x0 - z0
-    return d * d <= hi
-
-
-@njit(cache=True, nogil=True)
 def near_rows(X, Y, lower, eps):
     """Rows of ``X`` within Euclidean distance ``eps`` of a row of ``Y`` (``lower``: of an earlier row of
     ``X`` itself, ``Y`` unused), decided on the sum of squares wherever it is clear of ``eps**2`` by a
@@ -316,14 +310,16 @@ def near_rows(X, Y, lower, eps):
         ga, gb = 0, p                                       # first key below x0 that passes: in [0, p]
         while ga < gb:
             mid = (ga + gb) // 2
-            if _first_term_ok(x0, key[mid], hi):
+            d = x0 - key[mid]
+            if d * d <= hi:                                 # the first term of the sum below
                 gb = mid
             else:
                 ga = mid + 1
         ha, hb = p, m                                       # first key from x0 up that fails: in [p, m]
         while ha < hb:
             mid = (ha + hb) // 2
-            if _first_term_ok(x0, key[mid], hi):
+            d = x0 - key[mid]
+            if d * d <= hi:
                 ha = mid + 1
             else:
                 hb = mid
