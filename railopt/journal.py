@@ -76,16 +76,20 @@ class Generation:
 
 @dataclass
 class Journal:
-    """A journal read back: the meta record, the complete generations, the bytes they span (``size``)
-    and whether a partly written last record was dropped (``torn``)."""
+    """A journal read back: the meta record, the complete generations, where their records end, and
+    whether a partly written tail was dropped (``torn``)."""
 
     meta: dict[str, Any]
     generations: list[Generation]
-    size: int
-    torn: bool = False
     #: where the meta record ends, and where each generation's record ends
-    head: int = 0
-    ends: list[int] = field(default_factory=list)
+    head: int
+    ends: list[int]
+    torn: bool = False
+
+    @property
+    def size(self) -> int:
+        """The bytes the meta record and the complete generations span."""
+        return self.ends[-1] if self.ends else self.head
 
 
 def _record(tag: bytes, payload: bytes) -> bytes:
@@ -183,6 +187,17 @@ def _generation(path: Path, body: bytes, shape: list[int], expect: int) -> Gener
     return Generation(int(g), int(n_eval), float(elapsed), calls, int(failures), message, int(durable))
 
 
+def _sound(data: bytes, at: int) -> tuple[bytes | None, int]:
+    """The payload of the generation record at ``at`` if it is whole, of the right tag and passes its
+    CRC (else None), and where its head says it ends."""
+    if len(data) - at < _HEAD.size:
+        return None, len(data) + 1
+    tag, n, crc = _HEAD.unpack_from(data, at)
+    end = at + _HEAD.size + n
+    body = data[at + _HEAD.size:end]
+    return (body if tag == GENR and end <= len(data) and zlib.crc32(body) == crc else None), end
+
+
 def load_journal(path: str | Path) -> Journal:
     """The journal at ``path``, checked record by record; the file is not changed.
 
@@ -196,10 +211,8 @@ def load_journal(path: str | Path) -> Journal:
     head, gens, ends = at, [], []
     torn = False
     while at < len(data):
-        head = _HEAD.unpack_from(data, at) if len(data) - at >= _HEAD.size else None
-        end = at + _HEAD.size + head[1] if head else len(data) + 1
-        body = data[at + _HEAD.size:end] if end <= len(data) else None
-        if body is not None and head[0] == GENR and zlib.crc32(body) == head[2]:
+        body, end = _sound(data, at)
+        if body is not None:
             gens.append(_generation(path, body, meta["shape"], len(gens) + 1))
             at = end
             ends.append(at)
@@ -207,42 +220,34 @@ def load_journal(path: str | Path) -> Journal:
         if gens and not _durable_later(data, end, at):
             torn = True                     # what a crash leaves after the durable part
             break
-        if body is None:
+        if end > len(data):
             _bad(path, f"the checkpoint is cut inside generation {len(gens) + 1}'s record, which was "
                  "already durable (damaged)")
-        if head[0] != GENR:
-            _bad(path, f"the checkpoint holds an unknown record {head[0]!r} after generation {len(gens)} (damaged)")
+        tag = _HEAD.unpack_from(data, at)[0]
+        if tag != GENR:
+            _bad(path, f"the checkpoint holds an unknown record {tag!r} after generation {len(gens)} (damaged)")
         _bad(path, f"the record of generation {len(gens) + 1} fails its CRC-32 (altered or damaged)")
-    return Journal(meta, gens, at, torn, head, ends)
+    return Journal(meta, gens, head, ends, torn)
 
 
 def _durable_later(data: bytes, at: int, bad: int) -> bool:
     """Whether a sound record from ``at`` on says that byte ``bad`` was durable when it was written."""
-    while 0 <= at <= len(data) - _HEAD.size:
-        tag, n, crc = _HEAD.unpack_from(data, at)
-        body = data[at + _HEAD.size:at + _HEAD.size + n]
-        if tag != GENR or len(body) < n or zlib.crc32(body) != crc or len(body) < _GEN.size:
+    while at < len(data):
+        body, end = _sound(data, at)
+        if body is None or len(body) < _GEN.size:
             return False
         if _GEN.unpack_from(body, 0)[4] > bad:
             return True
-        at += _HEAD.size + n
+        at = end
     return False
 
 
 def count_generations(path: str | Path) -> int | None:
-    """How many generation records the journal at ``path`` holds (their heads walked, not checked), or
-    None where it cannot be read."""
+    """How many complete generations the journal at ``path`` holds (:func:`load_journal`), or None where
+    it cannot be read."""
     try:
-        with open(path, "rb") as fh:
-            data = fh.read()
-        at, n = _meta(Path(path), data)[1], 0
-        while len(data) - at >= _HEAD.size:
-            tag, length, _ = _HEAD.unpack_from(data, at)
-            if tag != GENR or at + _HEAD.size + length > len(data):
-                break
-            at, n = at + _HEAD.size + length, n + 1
-        return n
-    except (OSError, CheckpointError, struct.error):
+        return len(load_journal(path).generations)
+    except CheckpointError:
         return None
 
 

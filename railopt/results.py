@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-__all__ = ["atomic_write", "write_text", "write_csv", "write_json", "write_yaml", "json_safe", "CHECKPOINT",
+__all__ = ["atomic_write", "write_all", "write_text", "write_csv", "write_json", "write_yaml", "json_safe", "CHECKPOINT",
            "CheckpointError", "csv_bytes", "yaml_bytes"]
 
 #: the run's checkpoint journal (:mod:`railopt.journal`)
@@ -53,9 +53,7 @@ def atomic_write(path: str | Path, data: bytes) -> Path:
             made = True
     try:
         try:
-            view = memoryview(data)
-            while view:
-                view = view[os.write(fd, view):]
+            write_all(fd, data)
             os.fsync(fd)
         except BaseException:
             with contextlib.suppress(OSError):
@@ -68,6 +66,13 @@ def atomic_write(path: str | Path, data: bytes) -> Path:
             os.unlink(tmp)
         raise
     return path
+
+
+def write_all(fd: int, data: bytes) -> None:
+    """``os.write`` until all of ``data`` is written (a write may take only part of it)."""
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view):]
 
 
 def write_text(path: str | Path, text: str) -> Path:
@@ -106,7 +111,7 @@ def write_json(path: str | Path, data: Mapping) -> Path:
 
 
 #: PyYAML's safe dumper on libyaml where the installed PyYAML has it (a quarter of the pure-Python one's
-#: time; the same text, ``tests/test_results.py``), the pure-Python one otherwise
+#: time; the same text, ``tests/test_rundir.py``), the pure-Python one otherwise
 SAFE_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 
 

@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
 
-from .results import CHECKPOINT
+from .results import CHECKPOINT, atomic_write, json_safe
 
 __all__ = ["RunFolder", "RunFolderError", "recover", "verify", "oserror", "is_run_folder", "RESULT_FILES", "LOCK", "KILL_COMMIT_ENV",
            "new_run_id", "file_digest", "fsync_dir"]
@@ -325,8 +325,6 @@ class RunFolder:
     def commit(self, files: Mapping[str, bytes], run_info: dict) -> dict:
         """Write ``files`` and ``run.json`` (``run_info`` plus the run id and digests) as one transaction;
         returns the run record as written."""
-        from .results import atomic_write, json_safe
-        import hashlib as _h
         self._written = True
         stage = self.out / f"{_STAGING}{self.run_id}"
         try:
@@ -337,7 +335,7 @@ class RunFolder:
             digests = {}
             for name in names:
                 atomic_write(stage / name, files[name])
-                digests[name] = _h.sha256(files[name]).hexdigest()
+                digests[name] = hashlib.sha256(files[name]).hexdigest()
             info = {**run_info, "run_id": self.run_id, "files": digests}
             atomic_write(stage / RUN_JSON, (json.dumps(json_safe(info), indent=2) + "\n").encode())
             order = names + [RUN_JSON]

@@ -367,7 +367,10 @@ def test_a_journal_reads_back_bit_for_bit_and_what_a_crash_leaves_is_dropped(tmp
         for ca, cb in zip(a.calls, b.calls):
             assert all(x.shape == y.shape and x.tobytes() == y.tobytes() for x, y in zip(ca, cb))
     ends = np.cumsum([len(head)] + [len(r) for r in records])
-    assert list(ends[1:]) == j.ends
+    assert list(ends[1:]) == j.ends and j.head == len(head)
+    p.write_bytes(head)                           # the head alone: no generation, nothing torn
+    j = jl.load_journal(p)
+    assert j.generations == [] and j.head == j.size == len(head) and not j.torn
     for cut in range(ends[1], len(data) + 1):
         p.write_bytes(data[:cut])
         j = jl.load_journal(p)

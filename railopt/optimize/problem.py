@@ -60,7 +60,7 @@ class Bound:
 def encode(study: Study, X: np.ndarray) -> np.ndarray:
     """Physical parameters (P x k) -> decision variables (log10 where the parameter is log-scaled)."""
     X = np.atleast_2d(np.asarray(X, dtype=float))
-    log = np.array([f.log for f in study.free], dtype=bool)
+    log = study.scaling[0]
     Z = X.copy()
     Z[:, log] = np.log10(X[:, log])
     return Z

@@ -238,8 +238,9 @@ class Recorder(Callback):
         self.study, self.problem, self.folder, self.meta = study, problem, folder, meta
         self.history: list[dict] = []
         self.replay = replay
+        #: the generations served from the journal, and the elapsed time recorded after the last of them
         self.replayed = min(len(replay.generations), study.optimizer.gens) if replay is not None else 0
-        self.elapsed0 = 0.0
+        self.elapsed0 = replay.generations[self.replayed - 1].elapsed_s if self.replayed else 0.0
         self.stop_after = stop_after
         if progress is True:    # bar on a terminal, one line per generation elsewhere (railopt.progress)
             from ..progress import progress_for
@@ -269,7 +270,7 @@ class Recorder(Callback):
             elapsed = rec.elapsed_s
             if g == self.replayed:                  # the replay's population, checked; live from here on
                 self._verify(arrays)
-                self.elapsed0, self.t0 = elapsed, time.perf_counter()
+                self.t0 = time.perf_counter()
                 self.problem.failures, self.problem.failure_message = rec.failures, rec.failure_message
         else:
             elapsed = self.elapsed()
@@ -314,7 +315,7 @@ class Recorder(Callback):
             if self._fd is None:
                 self._open(record)
             else:
-                _write_all(self._fd, record)
+                rs.write_all(self._fd, record)
         except OSError as exc:
             raise self._write_error(exc) from None
         if last:
@@ -325,8 +326,12 @@ class Recorder(Callback):
             self._pending = _writer().submit(self._sync_at, self._fd, self._synced + SYNC_INTERVAL_S, self._wake)
 
     def _sync_at(self, fd: int, due: float, wake: threading.Event) -> None:
-        """On the writer thread: fdatasync at ``due`` (or when woken), recording what it made durable."""
+        """On the writer thread: :meth:`_sync` at ``due`` (or when woken)."""
         wake.wait(max(0.0, due - time.perf_counter()))
+        self._sync(fd)
+
+    def _sync(self, fd: int) -> None:
+        """fdatasync, recording when it ended and the bytes it made durable (the size before it)."""
         size = os.fstat(fd).st_size
         _fdatasync(fd)
         self._synced, self._durable = time.perf_counter(), size
@@ -346,14 +351,13 @@ class Recorder(Callback):
         fd = os.open(path, os.O_WRONLY | getattr(os, "O_CLOEXEC", 0))
         try:
             os.ftruncate(fd, self.replay_size())
-            _fdatasync(fd)
+            self._sync(fd)
             os.lseek(fd, 0, os.SEEK_END)
         except OSError:
             os.close(fd)
             raise
         self._fd = fd
-        self._synced, self._durable = time.perf_counter(), os.fstat(fd).st_size
-        _write_all(fd, record)
+        rs.write_all(fd, record)
 
     def replay_size(self) -> int:
         """Where the journal is cut before the first live record: after the last replayed generation."""
@@ -379,11 +383,9 @@ class Recorder(Callback):
         self._check()
         if self._fd is not None:
             try:
-                size = os.fstat(self._fd).st_size
-                _fdatasync(self._fd)
+                self._sync(self._fd)
             except OSError as exc:
                 raise self._write_error(exc) from None
-            self._synced, self._durable = time.perf_counter(), size
 
     def close(self) -> None:
         """Close the journal (after :meth:`flush`, or after an error that wins over its writes)."""
@@ -399,12 +401,6 @@ class Recorder(Callback):
     def _write_error(self, exc: OSError) -> StudyError:
         """A failed journal write as one line on ``--out``."""
         return StudyError(self.study.path, "--out", str(rundir_oserror(self.folder.out, exc, "write the checkpoint")))
-
-
-def _write_all(fd: int, data: bytes) -> None:
-    view = memoryview(data)
-    while view:
-        view = view[os.write(fd, view):]
 
 
 # ----------------------------------------------------------------------------- front
@@ -714,7 +710,6 @@ def run_study(study: Study, *, resume: bool = False, force: bool = False, progre
         meta = {"fingerprint": fp, "seed": study.seed, "penalty_J1sup": penalty.value,
                 "penalty_source": penalty.source, "study": study.name, "hv_ref": hv_ref,
                 "shape": [problem.n_var, problem.n_obj, problem.n_ieq_constr]}
-        resumed_from, elapsed0 = None, 0.0
         if state is not None:
             try:
                 validate_journal(ckpt, state, problem)
@@ -722,10 +717,10 @@ def run_study(study: Study, *, resume: bool = False, force: bool = False, progre
                 raise StudyError(study.path, "--resume", str(exc)) from None
             if isinstance(meta0.get("run_id"), str):
                 folder.run_id = meta0["run_id"]
-            resumed_from = min(len(state.generations), study.optimizer.gens)
-            elapsed0 = state.generations[resumed_from - 1].elapsed_s if resumed_from else 0.0
             problem.replay([(gen.generation, *call) for gen in state.generations for call in gen.calls])
         recorder = Recorder(study, problem, folder, meta, progress, state, stop_after)
+        resumed_from = recorder.replayed if state is not None else None
+        elapsed0 = recorder.elapsed0
         algorithm.setup(problem, termination=("n_gen", study.optimizer.gens), seed=study.seed, callback=recorder,
                         verbose=False)
         try:
