@@ -31,12 +31,17 @@ class Plateau(Problem):
 
 
 class Counting(ColumnNSGA2):
-    """Counts the mating rounds (more than one per generation: duplicates were eliminated and refilled)."""
-    rounds = 0
+    """Counts the generations whose offspring and survival are compiled (``offspring``, ``rank_and_crowding``)."""
+    compiled = survivals = 0
 
-    def _mate(self, c, n):
-        Counting.rounds += 1
-        return super()._mate(c, n)
+    def _offspring(self, c):
+        Counting.compiled += self._kernels()[1] is not None
+        return super()._offspring(c)
+
+    def _compiled_survival(self, F):
+        on = super()._compiled_survival(F)
+        Counting.survivals += on
+        return on
 
 
 def _lockstep(cls_a, cls_b, problem, seed, pop, gens):
@@ -60,7 +65,7 @@ def _data(pop, key):
 @pytest.mark.parametrize("seed", [1, 2, 3])
 @pytest.mark.parametrize("constrained", [True, False])
 def test_every_generation_equals_pymoo_nsga2(seed, constrained):
-    Counting.rounds = 0
+    Counting.compiled = Counting.survivals = 0
     infeasible_only = mixed = 0
     n_gen = 0
     from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
@@ -96,9 +101,59 @@ def test_every_generation_equals_pymoo_nsga2(seed, constrained):
         mixed += feas.any() and not feas.all()
     assert n_gen == 25 and len(sizes) > 2
     assert on_columns == n_gen - 1, "the generations after the first did not run on the columns"
-    assert Counting.rounds > n_gen - 1, "no duplicate was ever refilled: the test does not reach that branch"
+    assert new.mating_rounds > n_gen - 1, "no duplicate was ever refilled: the test does not reach that branch"
+    assert Counting.compiled == n_gen - 1
+    assert Counting.survivals >= n_gen - infeasible_only
     if constrained:
         assert infeasible_only > 0 and mixed > 0, "the run never had an all-infeasible and a mixed population"
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_every_generation_equals_pymoo_nsga2_with_numpy_draws(seed, monkeypatch):
+    """Where the compiled draws are not NumPy's (:func:`railopt.fast.genetic.draws_match` false), the
+    round is pymoo's operators with NumPy's draws: the same generations."""
+    monkeypatch.setattr(col, "compiled_draws", lambda random_state: False)
+    called = []
+    monkeypatch.setattr(ColumnNSGA2, "_mate_operators",
+                        lambda self, c, n, f=ColumnNSGA2._mate_operators: called.append(n) or f(self, c, n))
+    for ref, new in _lockstep(NSGA2, ColumnNSGA2, Plateau(True), seed, pop=24, gens=12):
+        for key in ("X", "F", "CV"):
+            assert np.array_equal(ref.pop.get(key), new.pop.get(key)), key
+        assert ref.random_state.bit_generator.state == new.random_state.bit_generator.state
+    assert len(called) >= 11
+
+
+def _state(rng) -> str:
+    """The whole state of a bit generator, its arrays (Philox) included."""
+    import json
+    return json.dumps(rng.bit_generator.state, sort_keys=True, default=lambda a: np.asarray(a).tolist())
+
+
+def test_compiled_draws_equal_numpy_generator():
+    """``permutation(n)``, ``integers(0, n)`` and ``random()`` drawn in the kernels from the bit generator
+    against ``Generator``'s own, interleaved (the half of a 64-bit draw that ``next_uint32`` keeps), for
+    sizes with rejections in both bounded draws, from PCG64 and from other bit generators."""
+    from railopt.fast import genetic
+    sizes = np.array([1, 2, 3, 4, 5, 6, 7, 8, 9, 17, 31, 32, 33, 100, 101, 129, 255, 256, 257, 3000,
+                      2 ** 16 + 1, 2 ** 20 + 3, 5, 2, 1], dtype=np.int64)
+    for kind in (np.random.PCG64, np.random.Philox, np.random.SFC64):
+        for seed in range(6):
+            a, b = np.random.Generator(kind(seed)), np.random.Generator(kind(seed))
+            for g in (a, b):                                # from a state with a kept uint32 half
+                g.integers(0, 3)
+            ints, floats = genetic.draws_probe(genetic.bit_generator(a), sizes)
+            q, ref_f = 0, []
+            for n in sizes:
+                assert np.array_equal(ints[q:q + n], b.permutation(int(n))), (kind, seed, n)
+                assert ints[q + n] == b.integers(0, int(n)), (kind, seed, n)
+                ref_f.append(b.random())
+                q += n + 1
+            assert floats.tobytes() == np.array(ref_f).tobytes()
+            assert _state(a) == _state(b)
+        assert genetic.draws_match(kind)
+    rng = np.random.default_rng(0)
+    genetic.draws_probe(genetic.bit_generator(rng), np.array([2 ** 16 + 1]))
+    assert rng.bit_generator.state != np.random.default_rng(0).bit_generator.state, "drew nothing"
 
 
 def test_tournament_ties_draw_where_pymoo_draws():
@@ -173,6 +228,41 @@ def _parents(problem, rng, n):
     return X
 
 
+def test_compiled_survival_equals_pymoo_rank_and_crowding():
+    """``rank_and_crowding`` against pymoo's ``RankAndCrowding`` on populations with ties, copies, one to
+    three objectives' worth of fronts, and every number of survivors: the same survivors, rank and crowding
+    of the rows sorted, and random stream; its ranks of every row are moocore's ``pareto_rank``."""
+    import moocore
+    from pymoo.core.population import Population
+    from pymoo.operators.survival.rank_and_crowding import RankAndCrowding
+    from railopt.fast import genetic
+    rng = np.random.default_rng(21)
+    problem = Problem(n_var=1, n_obj=3, xl=np.zeros(1), xu=np.ones(1))
+    split = 0
+    for t in range(300):
+        n, m = int(rng.integers(1, 60)), int(rng.integers(1, 5))
+        F = rng.random((n, m))
+        if t % 2:
+            F = np.round(F * int(rng.integers(1, 5)))
+        if t % 3 == 0 and n > 4:
+            F[3] = F[1]
+        n_survive = int(rng.integers(1, n + 1))
+        pop = Population.new("X", np.arange(n, dtype=float)[:, None], "F", F)
+        ra, rb = np.random.default_rng(t), np.random.default_rng(t)
+        ref = RankAndCrowding().do(problem, pop, n_survive=n_survive, random_state=ra)
+        with np.errstate(all="ignore"):
+            keep, rank, cd, rows = genetic.rank_and_crowding(genetic.bit_generator(rb), F, n_survive)
+        assert np.array_equal(ref.get("X")[:, 0].astype(int), keep), t
+        assert np.array_equal(ref.get("rank"), rank[keep]), t
+        assert ref.get("crowding").tobytes() == cd[keep].tobytes(), t
+        assert ra.bit_generator.state == rb.bit_generator.state, t
+        assert sorted(rows) == sorted(np.flatnonzero(rank >= 0))
+        split += ra.bit_generator.state != np.random.default_rng(t).bit_generator.state
+        all_ranks = genetic.rank_and_crowding(genetic.bit_generator(rb), F, n)[1]
+        assert np.array_equal(all_ranks, moocore.pareto_rank(F)), t
+    assert split > 50, "the last front was seldom split: the tie draws are not reached"
+
+
 def test_compiled_crowding_equals_pymoo_bit_for_bit():
     """The survival's crowding distance against pymoo's ``"cd"`` function on fronts with tied values,
     copies, an objective of zero range, one to three points and large values; a NaN falls back to pymoo."""
@@ -229,6 +319,7 @@ def test_duplicate_rows_equal_pymoo_also_at_the_threshold(eps):
     copies and NaN rows: the same rows as pymoo's ``DefaultDuplicateElimination``."""
     from pymoo.core.duplicate import DefaultDuplicateElimination
     from pymoo.core.population import Population
+    from railopt.fast import genetic
     rng = np.random.default_rng(5)
     X = rng.random((40, 3))
     X[5] = X[1]
@@ -245,6 +336,13 @@ def test_duplicate_rows_equal_pymoo_also_at_the_threshold(eps):
         got = col.duplicate_rows(X, o, eps)
         assert np.array_equal(ref, got)
         assert got.any()
+    if eps > 0:                                  # a grid of spacing eps: more pairs in doubt than rows
+        g = np.arange(8) * eps
+        G = np.column_stack([np.repeat(g, 8), np.tile(g, 8), np.zeros(64)])
+        near, doubt, complete = genetic.near_rows(G, G, True, eps)
+        assert not complete
+        ref = elim._do(Population.new("X", G), None, np.zeros(len(G), dtype=bool))
+        assert np.array_equal(ref, col.duplicate_rows(G, None, eps))
 
 
 def test_warm_up_compiles_the_signatures_the_generation_uses():
@@ -258,7 +356,7 @@ def test_warm_up_compiles_the_signatures_the_generation_uses():
     for _ in _lockstep(ColumnNSGA2, ColumnNSGA2, Plateau(True), 4, pop=16, gens=4):
         pass
     kernels = {n: k for n, k in vars(genetic).items() if isinstance(k, CPUDispatcher)}
-    assert len(kernels) >= 9
+    assert {"offspring", "rank_and_crowding", "sbx_offspring", "pm_offspring", "draws_probe", "duplicates"} <= set(kernels)
     assert {n: len(k.signatures) for n, k in kernels.items()} == {n: 1 for n in kernels}
 
 

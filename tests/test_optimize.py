@@ -264,3 +264,20 @@ def test_sweep_order_passive_then_fs0_then_rest_then_lateral():
                      1 if st.config.layout == "S0" else 2)
     assert kinds == sorted(kinds) and kinds[0] == 0
     assert "skip" in r.stdout and "quarter_reference" in r.stdout          # no free parameters
+
+
+def test_history_hypervolume_is_pymoo_hv():
+    """The history's hypervolume (pymoo's ``HV`` without its call wrapper) against ``HV(ref)(F)`` itself, with
+    points beyond the reference point left out, on 2 and 3 objectives."""
+    from pymoo.indicators.hv import HV
+    from railopt.optimize.runner import hypervolume
+    rng = np.random.default_rng(4)
+    for t in range(40):
+        m = 2 + t % 2
+        cols = [f"c{j}" for j in range(m)]
+        F = rng.random((int(rng.integers(1, 60)), m)) * 1.2
+        ref = {c: 1.0 for c in cols}
+        inside = F[(F < 1.0).all(axis=1)]
+        want = HV(ref_point=np.ones(m))(inside) if len(inside) else 0.0
+        assert hypervolume(F, ref, cols) == want
+    assert np.isnan(hypervolume(np.zeros((0, 2)), {"a": 1, "b": 1}, ["a", "b"]))

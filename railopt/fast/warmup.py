@@ -41,20 +41,25 @@ def warm_up() -> float:
 
 def _genetic_kernels() -> None:
     """The kernels of :mod:`railopt.fast.genetic` once each, with the argument types the NSGA-II glue
-    (:mod:`railopt.optimize.nsga2`) passes: float arrays and vectors, int64 pairs."""
+    (:mod:`railopt.optimize.nsga2`) passes: the bit generator handle, float arrays and vectors, int64
+    pairs, Python ints, floats and bools."""
     import numpy as np
 
     from . import genetic as g
     rng = np.random.default_rng(0)
+    bg = g.bit_generator(rng)
     xl, xu = np.zeros(3), np.ones(3)
-    X = rng.random((2, 4, 3))
-    g.cross_sbx(X, xl, xu, np.full((4, 1), 15.0), np.full((4, 1), 0.5), np.full((4, 1), 0.5), rng)
-    Y = X.reshape(-1, 3)
-    g.mut_pm(Y, xl, xu, np.full(len(Y), 20.0), np.full(len(Y), 0.5), rng)
-    g.tournament(rng.integers(0, len(Y), (6, 2)), rng.random((len(Y), 2)), np.zeros((len(Y), 1)), rng.random(len(Y)))
+    Y, F, CV, crowding = rng.random((8, 3)), rng.random((8, 2)), np.zeros((8, 1)), rng.random(8)
+    g.offspring(bg, Y, F, CV, crowding, xl, xu, 8, 100, 1e-16, 0.9, 15.0, 0.5, 0.5, 0.5, 1e-14, 0.9, 20.0, 0.5, False)
+    g.sbx_offspring(bg, rng.random((2, 4, 3)), xl, xu, 15.0, 0.5, 0.5, 0.5, 1e-14)
+    g.pm_offspring(bg, Y, xl, xu, 20.0, 0.5, False)
+    g.draws_match(type(rng.bit_generator))
+    g.tournament(rng.integers(0, len(Y), (6, 2)), F, CV, crowding)
     for lower in (True, False):
         g.near_rows(Y, Y[:3], lower, 1e-16)
-    g.crowding_distance(rng.random((len(Y), 2)))
+        g.duplicates(Y, Y[:3], lower, 1e-16)
+    g.crowding_distance(F)
+    g.rank_and_crowding(bg, F, 5)
 
 
 def main() -> int:

@@ -15,12 +15,17 @@ columns ``X``, ``F``, ``G``, ``H``, ``CV``, ``FEAS``, rank, crowding and
 next: the offspring (tournament, SBX, polynomial mutation, duplicate
 elimination, repeated until they are unique), their evaluation, and the
 survival (merge, split by feasibility, non-dominated rank and crowding).
-The arithmetic is pymoo's: the tournament, SBX, mutation and duplicate test
-as compiled loops doing the same IEEE operations in the same order
-(:mod:`railopt.fast.genetic`), with every random draw and every power taken
-from NumPy where pymoo takes them; ``NonDominatedSorting.do``, the
-crowding function, ``randomized_argsort`` and ``random_permutations``
-called as pymoo calls them.  A seeded run gives the same designs, bit for
+The arithmetic is pymoo's: a whole mating round (tournament, SBX, polynomial
+mutation, and every random draw among them, in pymoo's order) is one compiled
+loop doing the same IEEE operations in the same order, drawing from the
+algorithm's generator as NumPy's ``Generator`` draws, and taking every power
+from NumPy (:func:`railopt.fast.genetic.offspring`, which also drops the
+duplicates and repeats the round until there are enough); the duplicate test and
+the crowding distance are compiled too; ``NonDominatedSorting.do``,
+``randomized_argsort`` and the duplicate pairs too close to call are pymoo's
+and SciPy's, called as pymoo calls them.  Where the compiled draws would not
+match NumPy's (:func:`railopt.fast.genetic.draws_match`) or a parameter is not
+a scalar, the round is pymoo's operators with NumPy's draws.  A seeded run gives the same designs, bit for
 bit, as pymoo's class (``tests/test_nsga2.py`` steps both in lockstep on
 constrained problems, with ties, duplicates and infeasible generations).
 Once initialised, :meth:`ColumnNSGA2.next` builds no ``Individual`` at all;
@@ -45,13 +50,14 @@ from pymoo.core.individual import Individual
 from pymoo.core.mating import Mating
 from pymoo.core.population import Population
 from pymoo.core.repair import NoRepair
-from pymoo.core.variable import get
+from pymoo.core.variable import Variable, get
 from pymoo.operators.crossover.sbx import SBX
 from pymoo.operators.mutation.pm import PM
 from pymoo.operators.selection.tournament import TournamentSelection
 from pymoo.operators.survival.rank_and_crowding import RankAndCrowding
 from pymoo.operators.survival.rank_and_crowding.metrics import FunctionalDiversity, calc_crowding_distance
-from pymoo.util.misc import cdist, random_permutations
+from pymoo.util.misc import random_permutations
+from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 from pymoo.util.randomized_argsort import randomized_argsort
 
 from .. import env_off
@@ -119,30 +125,12 @@ def population_columns(pop: Population, fresh: bool = False) -> dict:
 
 def duplicate_rows(X: np.ndarray, other: np.ndarray | None, epsilon: float) -> np.ndarray:
     """``DefaultDuplicateElimination._do`` on arrays: rows of ``X`` within ``epsilon`` of an earlier row
-    (``other`` None) or of a row of ``other``.  The sums of squares are compiled
-    (:func:`railopt.fast.genetic.near_rows`); a pair too close to ``epsilon`` to call from them is
-    decided by SciPy's ``cdist``, as pymoo decides every pair."""
+    (``other`` None) or of a row of ``other`` (:func:`railopt.fast.genetic.duplicates`: compiled sums of
+    squares, and SciPy's ``cdist`` for a pair too close to ``epsilon`` to call from them, as pymoo decides
+    every pair)."""
     X = np.ascontiguousarray(X, dtype=float)
     Y = X if other is None else np.ascontiguousarray(other, dtype=float)
-    near, doubt, complete = genetic.near_rows(X, Y, other is None, float(epsilon))
-    if not complete:
-        return _cdist_rows(X, other, epsilon)
-    for i, j in doubt:
-        if not near[i]:
-            d = cdist(X[i:i + 1], Y[j:j + 1])[0, 0]
-            near[i] = not np.isnan(d) and d <= epsilon
-    return near
-
-
-def _cdist_rows(X: np.ndarray, other: np.ndarray | None, epsilon: float) -> np.ndarray:
-    """pymoo's own duplicate test: every distance by ``cdist``."""
-    if other is None:
-        D = cdist(X, X)
-        D[np.triu_indices(len(X))] = np.inf
-    else:
-        D = cdist(X, other)
-    D[np.isnan(D)] = np.inf
-    return np.any(D <= epsilon, axis=1)
+    return genetic.duplicates(X, Y, other is None, float(epsilon))
 
 
 def tournament_winners(P: np.ndarray, F: np.ndarray, CV: np.ndarray, crowding: np.ndarray,
@@ -174,25 +162,59 @@ def crowding_of(func, F: np.ndarray, n_remove: int) -> np.ndarray:
     return func.do(F, n_remove=n_remove)
 
 
+def scalars(*args) -> tuple[float, ...] | None:
+    """The values of pymoo operator parameters (``Variable`` or plain) as floats, or ``None`` where one
+    is not a scalar (then the operator is pymoo's own)."""
+    out = []
+    for arg in args:
+        v = arg.get() if isinstance(arg, Variable) else arg
+        if np.ndim(v) != 0:
+            return None
+        out.append(float(v))
+    return tuple(out)
+
+
+def compiled_draws(random_state) -> bool:
+    """Whether the kernels draw from ``random_state`` as NumPy does (:func:`genetic.draws_match`)."""
+    return type(random_state) is np.random.Generator and genetic.draws_match(type(random_state.bit_generator))
+
+
+def _sbx_parameters(cx: SBX) -> tuple[float, ...] | None:
+    """``eta``, ``prob_var``, ``prob_exch``, ``prob_bin`` of an SBX with two offspring, or ``None``."""
+    return scalars(cx.eta, cx.prob_var, cx.prob_exch, cx.prob_bin) if cx.n_offsprings == 2 else None
+
+
+def _pm_parameters(mut: PM, problem) -> tuple[float, ...] | None:
+    """``prob``, ``eta`` and the per-variable probability of a PM the kernels take, or ``None`` (with
+    ``at_least_once``, a NaN or -inf probability is pymoo's)."""
+    p = scalars(mut.prob, mut.eta, mut.get_prob_var(problem))
+    return None if p is None or (mut.at_least_once and not p[2] > -np.inf) else p
+
+
 def sbx(cx: SBX, problem, X: np.ndarray, random_state) -> np.ndarray:
-    """``SBX._do`` with two offspring: its parameters and exchange draw as pymoo takes them, then
-    :func:`railopt.fast.genetic.cross_sbx`."""
-    eta, prob_var, prob_exch, prob_bin = get(cx.eta, cx.prob_var, cx.prob_exch, cx.prob_bin,
-                                             size=(X.shape[1], 1))
-    rand = random_state.random((len(prob_bin), 1))
-    prob_bin[rand > prob_exch] = 0.0
-    return genetic.cross_sbx(X, problem.xl, problem.xu, eta, prob_var, prob_bin, random_state)
+    """``SBX._do``: :func:`railopt.fast.genetic.sbx_offspring` where its draws and parameters allow,
+    pymoo's own otherwise."""
+    p = _sbx_parameters(cx)
+    if p is None or not compiled_draws(random_state):
+        return cx._do(problem, X, random_state=random_state)
+    with np.errstate(all="ignore"):
+        return genetic.sbx_offspring(genetic.bit_generator(random_state), np.ascontiguousarray(X, dtype=float),
+                                     *_bounds(problem), *p, 1.0e-14)
 
 
 def pm(mut: PM, problem, X: np.ndarray, random_state) -> np.ndarray:
-    """``PM._do``: its parameters as pymoo takes them, then :func:`railopt.fast.genetic.mut_pm` (pymoo's
-    own where ``at_least_once`` meets a NaN or -inf probability, which the compiled twin does not take)."""
-    n = len(X)
-    prob = np.ones(n) * mut.get_prob_var(problem, size=n)
-    if mut.at_least_once and not np.all(prob > -np.inf):
+    """``PM._do``: :func:`railopt.fast.genetic.pm_offspring` where its draws and parameters allow,
+    pymoo's own otherwise."""
+    p = _pm_parameters(mut, problem)
+    if p is None or not compiled_draws(random_state):
         return mut._do(problem, X, random_state=random_state)
-    return genetic.mut_pm(X, problem.xl, problem.xu, get(mut.eta, size=n), prob, random_state,
-                          bool(mut.at_least_once))
+    with np.errstate(all="ignore"):
+        return genetic.pm_offspring(genetic.bit_generator(random_state), np.ascontiguousarray(X, dtype=float),
+                                    *_bounds(problem), p[1], p[2], bool(mut.at_least_once))
+
+
+def _bounds(problem) -> tuple[np.ndarray, np.ndarray]:
+    return np.ascontiguousarray(problem.xl, dtype=float), np.ascontiguousarray(problem.xu, dtype=float)
 
 
 class ColumnState:
@@ -322,6 +344,8 @@ class ColumnNSGA2(LazyColumns, NSGA2):
     #: every feasible survivor carries the rank of the survival that kept it (``runner.front_size``), and
     #: pymoo's feasibility is ``CV <= 0`` (its ``cv_eps`` 0), the runner's
     ranks_survivors = _CV["cv_eps"] == 0
+    #: the mating rounds made so far (more than one a generation where duplicates were refilled)
+    mating_rounds = 0
 
     def population_arrays(self) -> dict | None:
         """What ``railopt.optimize.runner.population_arrays`` reads from ``pop``, from the columns
@@ -332,13 +356,34 @@ class ColumnNSGA2(LazyColumns, NSGA2):
         return {"X": c["X"].copy(), "F": c["F"].copy(), "G": c["G"].copy(), "CV": c["CV"].copy(),
                 **{f"data_{k}": c[k].copy() for k in self._DATA}}
 
-    @property
-    def _compiled(self) -> bool:
-        """SBX with two offspring: the variant :func:`sbx` compiles (:func:`pm` takes every PM)."""
-        return self.mating.crossover.n_offsprings == 2
-
     # -- infill: pymoo's InfillCriterion.do + Mating._do + TournamentSelection + Crossover.do + Mutation.do
     def _mate(self, c: dict, n_offsprings: int) -> np.ndarray:
+        """One mating round with pymoo's operators on the columns (where :func:`railopt.fast.genetic.offspring`
+        does not make the generation's offspring)."""
+        return self._mate_operators(c, n_offsprings)
+
+    def _round_parameters(self) -> tuple | None:
+        """The scalar parameters of :func:`railopt.fast.genetic.offspring` (crossover probability, SBX,
+        its ``eps``, mutation probability, PM, ``at_least_once``), or ``None`` where the round is not the
+        one it makes."""
+        cx, mut = self.mating.crossover, self.mating.mutation
+        pc, sb, pmp = scalars(cx.prob), _sbx_parameters(cx), _pm_parameters(mut, self.problem)
+        if cx.n_parents != 2 or pc is None or sb is None or pmp is None:
+            return None
+        return (*pc, *sb, 1.0e-14, *pmp, bool(mut.at_least_once))
+
+    def _kernels(self) -> tuple[np.ndarray | None, tuple | None]:
+        """The handle the kernels draw from (:func:`railopt.fast.genetic.bit_generator`; ``None`` where
+        :func:`compiled_draws` does not hold) and :meth:`_round_parameters` (``None`` also without the
+        handle), worked out once per generator and problem: the operators' parameters are read then."""
+        rs, problem, kept = self.random_state, self.problem, getattr(self, "_kept_kernels", None)
+        if kept is None or kept[0] is not rs or kept[1] is not problem:
+            bg = genetic.bit_generator(rs) if compiled_draws(rs) else None
+            kept = self._kept_kernels = (rs, problem, bg, None if bg is None else self._round_parameters())
+        return kept[2], kept[3]
+
+    def _mate_operators(self, c: dict, n_offsprings: int) -> np.ndarray:
+        """The mating round with pymoo's draws and the operators :func:`sbx` and :func:`pm`."""
         problem, rs, cx, mut = self.problem, self.random_state, self.mating.crossover, self.mating.mutation
         n_matings = math.ceil(n_offsprings / cx.n_offsprings)
         sel = self.mating.selection
@@ -351,7 +396,7 @@ class ColumnNSGA2(LazyColumns, NSGA2):
         Xp = np.empty(shape=(cx.n_offsprings, n_matings, problem.n_var), dtype=X.dtype)
         cross = rs.random(n_matings) < get(cx.prob, size=n_matings)
         if np.any(cross):
-            Q = sbx(cx, problem, X, rs) if self._compiled else cx._do(problem, X, random_state=rs)
+            Q = sbx(cx, problem, X, rs)
             Xp[:, cross] = Q[:, cross]
         if cx.n_offsprings == cx.n_parents:          # the parents themselves, no draw
             Xp[:, ~cross] = X[:, ~cross]
@@ -386,12 +431,23 @@ class ColumnNSGA2(LazyColumns, NSGA2):
 
     def _offspring(self, c: dict) -> np.ndarray:
         """The unique offspring of a generation (mating repeated until there are enough, or pymoo's
-        limit of rounds)."""
+        limit of rounds): :func:`railopt.fast.genetic.offspring` where its draws and the parameters allow,
+        pymoo's operators and :meth:`_unique` round by round otherwise.  ``mating_rounds`` counts the rounds."""
+        bg, p = self._kernels()
+        if p is not None:
+            X, F, CV, crowding = (np.ascontiguousarray(c[k], dtype=float) for k in ("X", "F", "CV", "crowding"))
+            with np.errstate(all="ignore"):
+                off, rounds = genetic.offspring(bg, X, F, CV, crowding, *_bounds(self.problem), int(self.n_offsprings),
+                                                int(self.mating.n_max_iterations),
+                                                float(self.eliminate_duplicates.epsilon), *p)
+            self.mating_rounds += rounds
+            return off
         n_off, n_var = self.n_offsprings, self.problem.n_var
         off = np.empty((0, n_var))
         n_infills = 0
         while len(off) < n_off:
             new = self._unique(self._mate(c, n_off - len(off)), c["X"], off)
+            self.mating_rounds += 1
             if len(off) + len(new) > n_off:
                 new = new[:n_off - len(off)]
             off = np.concatenate([off, new]) if len(off) else new
@@ -412,10 +468,16 @@ class ColumnNSGA2(LazyColumns, NSGA2):
     def _rank_and_crowding(self, idx: np.ndarray, F: np.ndarray, n_survive: int, rank: np.ndarray,
                            crowding: np.ndarray, ranked: list) -> np.ndarray:
         """Survivors among the rows ``idx``; the rank and crowding of every row of the fronts sorted are
-        written into the columns (and the rows appended to ``ranked``), as pymoo sets them on the
+        written into the columns (and those rows appended to ``ranked``, an array a front), as pymoo sets them on the
         individuals."""
         surv = self.survival
         F = F[idx]
+        if self._compiled_survival(F):
+            keep, r, cd, rows = genetic.rank_and_crowding(self._kernels()[0], np.ascontiguousarray(F), n_survive)
+            sorted_ = idx[rows]
+            rank[sorted_], crowding[sorted_] = r[rows], cd[rows]
+            ranked.append(sorted_)
+            return idx[keep]
         survivors: list[int] = []
         for k, front in enumerate(surv.nds.do(F, n_stop_if_ranked=n_survive)):
             I = np.arange(len(front))  # noqa: E741
@@ -428,9 +490,20 @@ class ColumnNSGA2(LazyColumns, NSGA2):
                 cd = crowding_of(surv.crowding_func, F[front, :], 0)
             rank[idx[front]] = k
             crowding[idx[front]] = cd
-            ranked.extend(idx[front])
+            ranked.append(idx[front])
             survivors.extend(front[I])
         return idx[np.asarray(survivors, dtype=int)]
+
+    def _compiled_survival(self, F: np.ndarray) -> bool:
+        """Whether :func:`railopt.fast.genetic.rank_and_crowding` is this survival: pymoo's sorting by
+        ``pareto_rank`` (no dominator, no epsilon), the ``"cd"`` crowding, finite ``F`` of fewer than 8
+        objectives, and the compiled draws."""
+        surv = self.survival
+        nds, func = surv.nds, surv.crowding_func
+        return (self._kernels()[0] is not None and type(nds) is NonDominatedSorting and nds.dominator is None
+                and nds.epsilon is None and type(func) is FunctionalDiversity
+                and func.function is calc_crowding_distance and not func.filter_out_duplicates
+                and F.ndim == 2 and F.shape[1] < 8 and bool(np.isfinite(F).all()))
 
     def _survivors(self, c: dict, n_survive: int) -> tuple[np.ndarray, dict, list]:
         """The rows of ``c`` that survive to ``n_survive``, ``c`` with the new rank and crowding, and the
@@ -457,7 +530,7 @@ class ColumnNSGA2(LazyColumns, NSGA2):
             self.pop, self._cols = pop, {**c, "pop": pop}
             return
         keep, c, ranked = self._survivors(c, n_survive)
-        for i in ranked:
+        for i in (np.concatenate(ranked) if ranked else ()):
             pop[i].set("rank", int(c["rank"][i]))
             pop[i].set("crowding", c["crowding"][i])
         self.pop = pop[keep]

@@ -30,17 +30,19 @@ placeholder :data:`INFEASIBLE_F`, which constraint domination never compares
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import partial
+from functools import cached_property, partial
 from typing import Mapping, Sequence
 
 import numpy as np
 import pandas as pd
+from numba import njit
 from pymoo.core.problem import Problem
 
 from ..evaluator import evaluate_study
 from ..study import Study
 
-__all__ = ["StudyProblem", "Bound", "encode", "decode", "objective_matrix", "constraint_matrix", "bounds_of",
+__all__ = ["StudyProblem", "Bound", "encode", "decode", "objective_matrix", "constraint_matrix", "violations",
+           "bound_scales", "table_matrix", "bounds_of",
            "INFEASIBLE_F", "evaluate_chunk", "ReplayMismatch"]
 
 #: objective value given to infeasible designs (never compared: constraint domination ranks them by CV)
@@ -84,15 +86,22 @@ def bounds_of(study: Study, penalty_J1sup: float | None = None) -> list[Bound]:
     return out
 
 
-def table_columns(table: pd.DataFrame, columns: Sequence[str]) -> dict[str, np.ndarray]:
-    """The named columns of an index table as float arrays (``stable`` as 1.0 / 0.0), read in one
-    conversion of the table (pandas takes about 30 us per column read)."""
+def table_matrix(table: pd.DataFrame, columns: Sequence[str]) -> np.ndarray:
+    """The named columns of an index table as one float matrix (P x len(columns); ``stable`` as 1.0 /
+    0.0), read in one conversion of the table (pandas takes about 30 us per column read)."""
     where = [table.columns.get_loc(c) for c in columns]
     try:
         values = table.to_numpy(dtype=float)
     except (TypeError, ValueError):             # a non-numeric column: one column at a time
-        return {c: table[c].to_numpy(dtype=float) for c in columns}
-    return {c: values[:, j] for c, j in zip(columns, where)}
+        return np.column_stack([table[c].to_numpy(dtype=float) for c in columns]) if columns \
+            else np.zeros((len(table), 0))
+    return values[:, where]
+
+
+def table_columns(table: pd.DataFrame, columns: Sequence[str]) -> dict[str, np.ndarray]:
+    """The named columns of an index table as float arrays (:func:`table_matrix`), by name."""
+    values = table_matrix(table, columns)
+    return {c: values[:, j] for j, c in enumerate(columns)}
 
 
 def feasible_rows(table: pd.DataFrame | Mapping[str, np.ndarray], columns: Sequence[str]) -> np.ndarray:
@@ -113,28 +122,48 @@ def objective_matrix(table: pd.DataFrame | Mapping[str, np.ndarray], columns: Se
     return F
 
 
-def bound_violation(values: np.ndarray, bound: Bound, penalty: bool = False) -> np.ndarray:
-    """Normalised violation of one bound, ``<= 0`` where satisfied, in ``(0, 1)`` where violated."""
-    if penalty:
-        g = (values - bound.value) / bound.value
-    else:
-        scale = max(abs(bound.value), 1.0)
-        g = (bound.value - values) / scale if bound.kind == "min" else (values - bound.value) / scale
-    return np.where(g > 0, g / (1.0 + np.abs(g)), g)
+def bound_scales(bounds: Sequence[Bound], penalty_last: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per bound the value, the scale and the sign of :func:`violations`: a bound's excess is
+    ``sign (v - value) / scale``, with scale ``max(|value|, 1)`` and sign -1 for a ``min`` bound, +1 for a
+    ``max`` bound; the penalty (the last bound where ``penalty_last``) is relative, scale ``value``."""
+    value = np.array([b.value for b in bounds], dtype=float)
+    scale = np.array([max(abs(b.value), 1.0) for b in bounds], dtype=float)
+    sign = np.array([-1.0 if b.kind == "min" else 1.0 for b in bounds])
+    if penalty_last and len(bounds):
+        scale[-1], sign[-1] = value[-1], 1.0
+    return value, scale, sign
+
+
+def violations(B: np.ndarray, value: np.ndarray, scale: np.ndarray, sign: np.ndarray,
+               ok: np.ndarray) -> np.ndarray:
+    """``G`` (P x (1 + k)) from the bounded columns ``B`` (P x k) and :func:`bound_scales`: stability
+    first (``k + 1`` where not ``ok``), then each bound's excess ``g``, ``<= 0`` where met and squashed to
+    ``g / (1 + g)`` in ``(0, 1)`` where violated, 0 where not ``ok`` (see the module docstring).
+    ``value - v`` is ``-(v - value)`` exactly, so a ``min`` bound's excess is computed as the others'."""
+    return _violations(np.ascontiguousarray(B, dtype=float), value, scale, sign, np.ascontiguousarray(ok, dtype=bool))
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _violations(B, value, scale, sign, ok):
+    """:func:`violations`, compiled (some ten NumPy calls a generation otherwise)."""
+    P, k = B.shape
+    G = np.zeros((P, 1 + k))
+    for i in range(P):
+        if not ok[i]:
+            G[i, 0] = k + 1.0
+            continue
+        for j in range(k):
+            g = sign[j] * ((B[i, j] - value[j]) / scale[j])
+            G[i, 1 + j] = g / (1.0 + np.abs(g)) if g > 0 else g
+    return G
 
 
 def constraint_matrix(table: pd.DataFrame | Mapping[str, np.ndarray], bounds: Sequence[Bound], ok: np.ndarray,
                       penalty_last: bool = False) -> np.ndarray:
-    """``G`` (P x (1 + len(bounds))): stability first, then each bound (see the module docstring)."""
-    P = len(ok)
-    G = np.zeros((P, 1 + len(bounds)))
-    G[~ok, 0] = float(len(bounds) + 1)
-    with np.errstate(invalid="ignore"):
-        for j, b in enumerate(bounds):
-            is_pen = penalty_last and j == len(bounds) - 1
-            v = np.asarray(table[b.column], dtype=float)
-            G[:, 1 + j] = np.where(ok, bound_violation(v, b, is_pen), 0.0)
-    return G
+    """``G`` (P x (1 + len(bounds))) of an index table or its columns by name (:func:`violations`)."""
+    B = np.column_stack([np.asarray(table[b.column], dtype=float) for b in bounds]) if bounds \
+        else np.zeros((len(ok), 0))
+    return violations(B, *bound_scales(bounds, penalty_last), ok)
 
 
 def evaluate_chunk(study: Study, X: np.ndarray) -> tuple[pd.DataFrame, int, str]:
@@ -249,8 +278,19 @@ class StudyProblem(Problem):
         return {"F": F.copy(), "G": G.copy()}
 
     def outputs(self, table: pd.DataFrame) -> Mapping[str, np.ndarray]:
-        """``{"F": ..., "G": ...}`` of an index table."""
-        table = table_columns(table, ["stable"] + self.needed_columns)
-        ok = feasible_rows(table, self.needed_columns)
-        return {"F": objective_matrix(table, self.columns, ok),
-                "G": constraint_matrix(table, self.limits, ok, penalty_last=self.penalty_J1sup is not None)}
+        """``{"F": ..., "G": ...}`` of an index table: :func:`feasible_rows`, :func:`objective_matrix` and
+        :func:`constraint_matrix` on the one matrix of the columns needed."""
+        read, objectives, bounded, scales = self._layout
+        V = table_matrix(table, read)
+        ok = (V[:, 0] != 0.0) & np.isfinite(V[:, 1:]).all(axis=1)
+        F = V[:, objectives]
+        F[~ok] = INFEASIBLE_F
+        return {"F": F, "G": violations(V[:, bounded], *scales, ok)}
+
+    @cached_property
+    def _layout(self) -> tuple[list[str], list[int], list[int], tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """What :meth:`outputs` reads: ``stable`` and the needed columns, the positions of the objectives
+        and of the bounded columns among them, and :func:`bound_scales`."""
+        needed = self.needed_columns
+        return (["stable"] + needed, [1 + needed.index(c) for c in self.columns],
+                [1 + needed.index(b.column) for b in self.limits], bound_scales(self.limits, self.penalty_J1sup is not None))

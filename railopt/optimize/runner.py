@@ -55,6 +55,7 @@ import pandas as pd
 from pymoo.core.callback import Callback
 from pymoo.core.population import Population
 from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+from pymoo.util.normalization import NoNormalization
 
 from .. import one_blas_thread
 from .. import journal
@@ -568,16 +569,20 @@ def hypervolume(F: np.ndarray, ref: dict[str, float] | None, columns) -> float:
     """pymoo's hypervolume of the feasible objective vectors ``F`` against the fixed reference point."""
     if ref is None or not len(F):
         return float("nan")
-    r = tuple(float(ref[c]) for c in columns)
-    F = F[np.all(F < np.array(r), axis=1)]
-    return float(_hv_indicator(r)(F)) if len(F) else 0.0
+    hv, r = _hv_indicator(tuple(float(ref[c]) for c in columns))
+    F = F[(F < r).all(axis=1)]
+    if not len(F):
+        return 0.0
+    # HV's ``do`` on a non-empty 2-d F with no normalisation is its ``_do`` (moocore's hypervolume)
+    return float(hv._do(F) if type(hv.normalization) is NoNormalization else hv(F))
 
 
 @functools.lru_cache(maxsize=16)
 def _hv_indicator(ref: tuple[float, ...]):
-    """pymoo's ``HV`` indicator of a reference point, made once (it keeps no state between calls)."""
+    """pymoo's ``HV`` indicator of a reference point, made once (it keeps no state between calls), and the
+    point as an array."""
     from pymoo.indicators.hv import HV
-    return HV(ref_point=np.array(ref, float))
+    return HV(ref_point=np.array(ref, float)), np.array(ref, float)
 
 
 # ----------------------------------------------------------------------------- run
