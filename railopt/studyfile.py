@@ -147,13 +147,19 @@ class Study:
         if X is None:
             return {k: np.array([v]) for k, v in self.values.items()}
         X = np.atleast_2d(np.asarray(X, dtype=float))
-        P = X.shape[0]
-        keys = list(self.values)
-        fixed = np.repeat(np.array([self.values[k] for k in keys], dtype=float)[:, None], P, axis=1)
-        out = dict(zip(keys, fixed))                 # one row of one block per fixed value
+        keys, column = self._fixed
+        out = dict(zip(keys, np.repeat(column, X.shape[0], axis=1)))    # one row of one block per fixed value
         for j, fp in enumerate(self.free):
             out[fp.key] = X[:, j].copy()
         return out
+
+    @functools.cached_property
+    def _fixed(self) -> tuple[list[str], np.ndarray]:
+        """The names of ``values`` and their values as one column (read-only), made once."""
+        keys = list(self.values)
+        column = np.array([self.values[k] for k in keys], dtype=float)[:, None]
+        column.setflags(write=False)
+        return keys, column
 
     @property
     def objective_columns(self) -> list[str]:

@@ -129,6 +129,59 @@ def _state(rng) -> str:
     return json.dumps(rng.bit_generator.state, sort_keys=True, default=lambda a: np.asarray(a).tolist())
 
 
+def _setup(cls, problem, seed, **kwargs):
+    alg = cls(pop_size=20, eliminate_duplicates=True, **kwargs)
+    alg.setup(problem, termination=("n_gen", 12), seed=seed, verbose=False)
+    return alg
+
+
+def test_copied_algorithm_draws_from_its_own_generator():
+    """A deep copy and an unpickled copy of a running ColumnNSGA2 draw from their own bit generators (the
+    kept handle is an address): running the copy leaves the original on pymoo's path."""
+    import copy
+    import pickle
+    problem = Plateau(True)
+    with fast_population_access():
+        for clone in (copy.deepcopy, lambda a: pickle.loads(pickle.dumps(a))):
+            ref, new = _setup(NSGA2, problem, 4), _setup(ColumnNSGA2, problem, 4)
+            for _ in range(3):
+                ref.next()
+                new.next()
+            twin = clone(new)
+            for _ in range(3):
+                twin.next()
+            assert twin._handle()[0] != new._handle()[0]
+            for _ in range(3):
+                ref.next()
+                new.next()
+            assert np.array_equal(ref.pop.get("X"), new.pop.get("X"))
+            assert ref.random_state.bit_generator.state == new.random_state.bit_generator.state
+
+
+def test_operator_parameters_are_read_every_generation():
+    """Parameters changed during a run (a callback adapting them) are used from then on, as pymoo reads
+    them; a parameter of another dtype (float32) makes the operators pymoo's."""
+    from pymoo.operators.crossover.sbx import SBX
+    problem = Plateau(False)
+    with fast_population_access():
+        ref, new = _setup(NSGA2, problem, 6), _setup(ColumnNSGA2, problem, 6)
+        for g in range(8):
+            if g == 3:
+                for a in (ref, new):
+                    a.mating.crossover.prob.value = 0.2
+                    a.mating.mutation.eta.value = 3.0
+            ref.next()
+            new.next()
+            assert np.array_equal(ref.pop.get("X"), new.pop.get("X")), g
+        ref = _setup(NSGA2, problem, 6, crossover=SBX(eta=np.float32(15.3)))
+        new = _setup(ColumnNSGA2, problem, 6, crossover=SBX(eta=np.float32(15.3)))
+        for g in range(4):
+            ref.next()
+            new.next()
+            assert np.array_equal(ref.pop.get("X"), new.pop.get("X")), g
+        assert new._kernels()[1] is None
+
+
 def test_compiled_draws_equal_numpy_generator():
     """``permutation(n)``, ``integers(0, n)`` and ``random()`` drawn in the kernels from the bit generator
     against ``Generator``'s own, interleaved (the half of a 64-bit draw that ``next_uint32`` keeps), for

@@ -281,3 +281,30 @@ def test_history_hypervolume_is_pymoo_hv():
         want = HV(ref_point=np.ones(m))(inside) if len(inside) else 0.0
         assert hypervolume(F, ref, cols) == want
     assert np.isnan(hypervolume(np.zeros((0, 2)), {"a": 1, "b": 1}, ["a", "b"]))
+
+
+def test_violations_are_the_bound_formulas_bit_for_bit():
+    """The compiled ``G`` against each bound's formula written out (module docstring), rows on, inside and
+    outside every bound, a bound met exactly (+0.0, not -0.0), NaN and unstable rows."""
+    from railopt.optimize.problem import Bound, bound_scales, violations
+    bounds = [Bound("a", "min", 2.5, ""), Bound("b", "max", 0.3, ""), Bound("c", "max", 3.05, "")]
+    rng = np.random.default_rng(8)
+    B = np.column_stack([rng.uniform(0, 5, 40), rng.uniform(0, 1, 40), rng.uniform(2, 4, 40)])
+    B[0] = [2.5, 0.3, 3.05]
+    B[1, 1] = np.nan
+    ok = np.isfinite(B).all(axis=1)
+    ok[2] = False
+    for penalty in (False, True):
+        G = violations(B, *bound_scales(bounds, penalty), ok)
+        for i in range(len(B)):
+            assert G[i, 0] == (0.0 if ok[i] else 4.0)
+            for j, b in enumerate(bounds):
+                v = B[i, j]
+                if penalty and j == 2:
+                    g = (v - b.value) / b.value
+                else:
+                    s = max(abs(b.value), 1.0)
+                    g = (b.value - v) / s if b.kind == "min" else (v - b.value) / s
+                want = (g / (1.0 + abs(g)) if g > 0 else g) if ok[i] else 0.0
+                assert np.array([G[i, 1 + j]]).tobytes() == np.array([want]).tobytes(), (i, j, penalty)
+    assert np.signbit(violations(B, *bound_scales(bounds), ok)[0, 1:]).sum() == 0

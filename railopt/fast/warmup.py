@@ -35,6 +35,8 @@ def warm_up() -> float:
     for decouple in (True, False):                  # bounce/pitch basis and identity basis
         fast_stats(cl.sys, study.config.track, tau, outputs, ["zD1", "Fc1"], decouple=decouple, threads=1)
     indices_from_stats(np.zeros((2, 17, 17)), np.zeros((2, 6)), values["c_p"], np.ones(2, dtype=bool))
+    from .bounds import bound_violations
+    bound_violations(np.zeros((2, 1)), np.ones(1), np.ones(1), np.ones(1), np.ones(2, dtype=bool))
     _genetic_kernels()
     return time.perf_counter() - t0
 

@@ -162,13 +162,18 @@ def crowding_of(func, F: np.ndarray, n_remove: int) -> np.ndarray:
     return func.do(F, n_remove=n_remove)
 
 
+#: the parameter types the kernels take as float64 without changing pymoo's arithmetic
+_PLAIN = (int, float, np.float64, np.int64)
+
+
 def scalars(*args) -> tuple[float, ...] | None:
     """The values of pymoo operator parameters (``Variable`` or plain) as floats, or ``None`` where one
-    is not a scalar (then the operator is pymoo's own)."""
+    is not a plain scalar (an array, or a dtype pymoo would compute in, such as float32: then the
+    operator is pymoo's own)."""
     out = []
     for arg in args:
         v = arg.get() if isinstance(arg, Variable) else arg
-        if np.ndim(v) != 0:
+        if type(v) not in _PLAIN:
             return None
         out.append(float(v))
     return tuple(out)
@@ -197,7 +202,7 @@ def sbx(cx: SBX, problem, X: np.ndarray, random_state) -> np.ndarray:
     p = _sbx_parameters(cx)
     if p is None or not compiled_draws(random_state):
         return cx._do(problem, X, random_state=random_state)
-    with np.errstate(all="ignore"):
+    with np.errstate(all="ignore"), random_state.bit_generator.lock:
         return genetic.sbx_offspring(genetic.bit_generator(random_state), np.ascontiguousarray(X, dtype=float),
                                      *_bounds(problem), *p, 1.0e-14)
 
@@ -208,9 +213,15 @@ def pm(mut: PM, problem, X: np.ndarray, random_state) -> np.ndarray:
     p = _pm_parameters(mut, problem)
     if p is None or not compiled_draws(random_state):
         return mut._do(problem, X, random_state=random_state)
-    with np.errstate(all="ignore"):
+    with np.errstate(all="ignore"), random_state.bit_generator.lock:
         return genetic.pm_offspring(genetic.bit_generator(random_state), np.ascontiguousarray(X, dtype=float),
                                     *_bounds(problem), p[1], p[2], bool(mut.at_least_once))
+
+
+def _state_address(rs) -> int:
+    """The address of the state of ``rs``'s bit generator (what :func:`railopt.fast.genetic.bit_generator`
+    hands the kernels)."""
+    return rs.bit_generator.ctypes.state_address
 
 
 def _bounds(problem) -> tuple[np.ndarray, np.ndarray]:
@@ -372,15 +383,20 @@ class ColumnNSGA2(LazyColumns, NSGA2):
             return None
         return (*pc, *sb, 1.0e-14, *pmp, bool(mut.at_least_once))
 
+    def _handle(self) -> np.ndarray | None:
+        """The handle the kernels draw from (:func:`railopt.fast.genetic.bit_generator`), ``None`` where
+        :func:`compiled_draws` does not hold; kept while it points at ``random_state``'s bit generator (a
+        copied or unpickled algorithm gets its own)."""
+        rs, kept = self.random_state, getattr(self, "_kept_handle", None)
+        if kept is None or kept[0] is not rs or (kept[1] is not None and int(kept[1][0]) != _state_address(rs)):
+            kept = self._kept_handle = (rs, genetic.bit_generator(rs) if compiled_draws(rs) else None)
+        return kept[1]
+
     def _kernels(self) -> tuple[np.ndarray | None, tuple | None]:
-        """The handle the kernels draw from (:func:`railopt.fast.genetic.bit_generator`; ``None`` where
-        :func:`compiled_draws` does not hold) and :meth:`_round_parameters` (``None`` also without the
-        handle), worked out once per generator and problem: the operators' parameters are read then."""
-        rs, problem, kept = self.random_state, self.problem, getattr(self, "_kept_kernels", None)
-        if kept is None or kept[0] is not rs or kept[1] is not problem:
-            bg = genetic.bit_generator(rs) if compiled_draws(rs) else None
-            kept = self._kept_kernels = (rs, problem, bg, None if bg is None else self._round_parameters())
-        return kept[2], kept[3]
+        """:meth:`_handle` and :meth:`_round_parameters` (``None`` also without the handle), the parameters
+        read at every generation, as pymoo reads them."""
+        bg = self._handle()
+        return bg, None if bg is None else self._round_parameters()
 
     def _mate_operators(self, c: dict, n_offsprings: int) -> np.ndarray:
         """The mating round with pymoo's draws and the operators :func:`sbx` and :func:`pm`."""
@@ -436,7 +452,7 @@ class ColumnNSGA2(LazyColumns, NSGA2):
         bg, p = self._kernels()
         if p is not None:
             X, F, CV, crowding = (np.ascontiguousarray(c[k], dtype=float) for k in ("X", "F", "CV", "crowding"))
-            with np.errstate(all="ignore"):
+            with np.errstate(all="ignore"), self.random_state.bit_generator.lock:
                 off, rounds = genetic.offspring(bg, X, F, CV, crowding, *_bounds(self.problem), int(self.n_offsprings),
                                                 int(self.mating.n_max_iterations),
                                                 float(self.eliminate_duplicates.epsilon), *p)
@@ -473,7 +489,8 @@ class ColumnNSGA2(LazyColumns, NSGA2):
         surv = self.survival
         F = F[idx]
         if self._compiled_survival(F):
-            keep, r, cd, rows = genetic.rank_and_crowding(self._kernels()[0], np.ascontiguousarray(F), n_survive)
+            with self.random_state.bit_generator.lock:
+                keep, r, cd, rows = genetic.rank_and_crowding(self._handle(), np.ascontiguousarray(F), n_survive)
             sorted_ = idx[rows]
             rank[sorted_], crowding[sorted_] = r[rows], cd[rows]
             ranked.append(sorted_)
@@ -500,7 +517,7 @@ class ColumnNSGA2(LazyColumns, NSGA2):
         objectives, and the compiled draws."""
         surv = self.survival
         nds, func = surv.nds, surv.crowding_func
-        return (self._kernels()[0] is not None and type(nds) is NonDominatedSorting and nds.dominator is None
+        return (self._handle() is not None and type(nds) is NonDominatedSorting and nds.dominator is None
                 and nds.epsilon is None and type(func) is FunctionalDiversity
                 and func.function is calc_crowding_distance and not func.filter_out_duplicates
                 and F.ndim == 2 and F.shape[1] < 8 and bool(np.isfinite(F).all()))

@@ -35,10 +35,10 @@ from typing import Mapping, Sequence
 
 import numpy as np
 import pandas as pd
-from numba import njit
 from pymoo.core.problem import Problem
 
 from ..evaluator import evaluate_study
+from ..fast.bounds import bound_violations
 from ..study import Study
 
 __all__ = ["StudyProblem", "Bound", "encode", "decode", "objective_matrix", "constraint_matrix", "violations",
@@ -124,8 +124,9 @@ def objective_matrix(table: pd.DataFrame | Mapping[str, np.ndarray], columns: Se
 
 def bound_scales(bounds: Sequence[Bound], penalty_last: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per bound the value, the scale and the sign of :func:`violations`: a bound's excess is
-    ``sign (v - value) / scale``, with scale ``max(|value|, 1)`` and sign -1 for a ``min`` bound, +1 for a
-    ``max`` bound; the penalty (the last bound where ``penalty_last``) is relative, scale ``value``."""
+    ``(v - value) / scale`` (sign +1, a ``max`` bound) or ``(value - v) / scale`` (sign -1, a ``min``
+    bound), with scale ``max(|value|, 1)``; the penalty (the last bound where ``penalty_last``) is
+    relative, scale ``value``."""
     value = np.array([b.value for b in bounds], dtype=float)
     scale = np.array([max(abs(b.value), 1.0) for b in bounds], dtype=float)
     sign = np.array([-1.0 if b.kind == "min" else 1.0 for b in bounds])
@@ -138,24 +139,10 @@ def violations(B: np.ndarray, value: np.ndarray, scale: np.ndarray, sign: np.nda
                ok: np.ndarray) -> np.ndarray:
     """``G`` (P x (1 + k)) from the bounded columns ``B`` (P x k) and :func:`bound_scales`: stability
     first (``k + 1`` where not ``ok``), then each bound's excess ``g``, ``<= 0`` where met and squashed to
-    ``g / (1 + g)`` in ``(0, 1)`` where violated, 0 where not ``ok`` (see the module docstring).
-    ``value - v`` is ``-(v - value)`` exactly, so a ``min`` bound's excess is computed as the others'."""
-    return _violations(np.ascontiguousarray(B, dtype=float), value, scale, sign, np.ascontiguousarray(ok, dtype=bool))
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def _violations(B, value, scale, sign, ok):
-    """:func:`violations`, compiled (some ten NumPy calls a generation otherwise)."""
-    P, k = B.shape
-    G = np.zeros((P, 1 + k))
-    for i in range(P):
-        if not ok[i]:
-            G[i, 0] = k + 1.0
-            continue
-        for j in range(k):
-            g = sign[j] * ((B[i, j] - value[j]) / scale[j])
-            G[i, 1 + j] = g / (1.0 + np.abs(g)) if g > 0 else g
-    return G
+    ``g / (1 + g)`` in ``(0, 1)`` where violated, 0 where not ``ok`` (see the module docstring); a ``min``
+    bound's excess is ``(value - v) / scale`` (+0.0 where the bound is met exactly)."""
+    return bound_violations(np.ascontiguousarray(B, dtype=float), value, scale, sign,
+                            np.ascontiguousarray(ok, dtype=bool))
 
 
 def constraint_matrix(table: pd.DataFrame | Mapping[str, np.ndarray], bounds: Sequence[Bound], ok: np.ndarray,
