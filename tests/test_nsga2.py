@@ -476,3 +476,23 @@ def test_near_rows_equals_the_test_of_every_pair(eps):
                 assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1]), (trial, lower)
             cases += got[0].any() + (len(got[1]) > 0) + (not got[2])
     assert cases > 40
+
+
+def test_problem_values_are_pymoo_evaluate():
+    """``problem_values`` (pymoo's ``Problem.evaluate`` written out) against ``Problem.evaluate`` itself: the
+    same keys, shapes, dtypes and bits, the missing H filled as pymoo fills it; a problem with a callback,
+    NaN replacement or elementwise evaluation is pymoo's own call."""
+    rng = np.random.default_rng(2)
+    X = rng.random((15, 5))
+    for problem in (Plateau(True), Plateau(False)):
+        want = problem.evaluate(X.copy(), return_values_of=["F", "G", "H"], return_as_dictionary=True, algorithm=None)
+        got = col.problem_values(problem, X.copy(), ["F", "G", "H"], None)
+        assert list(got) == list(want)
+        for k in want:
+            assert got[k].dtype == want[k].dtype and got[k].shape == want[k].shape
+            assert got[k].tobytes() == want[k].tobytes(), k
+    seen = []
+    problem = Plateau(True)
+    problem.callback = lambda X, out: seen.append(len(X))
+    col.problem_values(problem, X.copy(), ["F", "G", "H"], None)
+    assert seen == [15]

@@ -49,6 +49,7 @@ from pymoo.core.evaluator import Evaluator
 from pymoo.core.individual import Individual
 from pymoo.core.mating import Mating
 from pymoo.core.population import Population
+from pymoo.core.problem import Problem
 from pymoo.core.repair import NoRepair
 from pymoo.core.variable import Variable, get
 from pymoo.operators.crossover.sbx import SBX
@@ -131,6 +132,29 @@ def duplicate_rows(X: np.ndarray, other: np.ndarray | None, epsilon: float) -> n
     X = np.ascontiguousarray(X, dtype=float)
     Y = X if other is None else np.ascontiguousarray(other, dtype=float)
     return genetic.duplicates(X, Y, other is None, float(epsilon))
+
+
+def problem_values(problem: Problem, X: np.ndarray, keys, algorithm) -> dict:
+    """``problem.evaluate(X, return_values_of=keys, return_as_dictionary=True, algorithm=algorithm)``: pymoo's
+    ``Problem.evaluate`` and ``do`` written out for a vectorised problem of 2-d ``X`` without callback or NaN
+    replacement (the same ``_evaluate``, ``_format_dict`` and float64 values, one copy of each instead of
+    two), pymoo's own call otherwise."""
+    cls = type(problem)
+    if (cls.evaluate is not Problem.evaluate or cls.do is not Problem.do or problem.elementwise
+            or cls._evaluate_vectorized is not Problem._evaluate_vectorized or problem.callback is not None
+            or problem.replace_nan_values_by is not None or X.ndim != 2 or X.dtype == object
+            or X.shape[1] != problem.n_var):
+        return problem.evaluate(X, return_values_of=keys, return_as_dictionary=True, algorithm=algorithm)
+    out = {k: None for k in keys}
+    problem._evaluate(X, out, **({"algorithm": algorithm} if problem.requires_kwargs else {}))
+    values = {}
+    for k, v in problem._format_dict(out, len(X), keys).items():
+        v = np.asarray(v)
+        try:
+            values[k] = v.astype(np.float64)
+        except (TypeError, ValueError):
+            values[k] = v.copy()
+    return values
 
 
 def tournament_winners(P: np.ndarray, F: np.ndarray, CV: np.ndarray, crowding: np.ndarray,
@@ -311,8 +335,7 @@ class LazyColumns(ColumnState):
         (and counted): ``X``, ``F``, ``G``, ``H``, ``CV`` (n x 1), ``FEAS`` (n,), and the ``_DATA``
         unset (NaN) but ``n_gen`` and ``n_iter``, this generation."""
         n = len(X)
-        out = self.problem.evaluate(X.copy(), return_values_of=self.evaluator.evaluate_values_of,
-                                    return_as_dictionary=True, algorithm=self)
+        out = problem_values(self.problem, X.copy(), self.evaluator.evaluate_values_of, self)
         self.evaluator.n_eval += n
         G, H = _rows(out["G"], n), _rows(out["H"], n)
         CV = violation(G, H)
