@@ -1,7 +1,5 @@
 """railopt: multiobjective design of railway secondary suspensions with inerters and active control."""
 import os as _os
-import functools as _functools
-import sys as _sys
 
 # The evaluator works on many small matrices (n ~ 30): multithreaded BLAS only adds
 # synchronisation cost there (measured: a 22x22 expm 0.05 ms on one thread, 12.7 ms on
@@ -24,15 +22,8 @@ def one_blas_thread():
     inside this context, so a study gives the command line's answer from any
     session; outside it the session's own setting is untouched.
     """
-    return _blas_controller(len(_sys.modules)).limit(limits=1, user_api="blas")
-
-
-@_functools.lru_cache(maxsize=1)
-def _blas_controller(n_modules: int):
-    """threadpoolctl's controller of the loaded libraries (its scan takes about 2 ms), made again once a
-    module was imported since (``n_modules``: the number imported; a BLAS comes with an import)."""
-    from threadpoolctl import ThreadpoolController
-    return ThreadpoolController()
+    from threadpoolctl import threadpool_limits
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 def env_off(name: str) -> bool:

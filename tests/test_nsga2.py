@@ -130,6 +130,9 @@ def _state(rng) -> str:
 
 
 def _setup(cls, problem, seed, **kwargs):
+    """An algorithm with its own operators (pymoo's defaults are objects shared by every NSGA2 made)."""
+    from pymoo.operators.crossover.sbx import SBX
+    kwargs = {"crossover": SBX(eta=15, prob=0.9), "mutation": PM(eta=20), **kwargs}
     alg = cls(pop_size=20, eliminate_duplicates=True, **kwargs)
     alg.setup(problem, termination=("n_gen", 12), seed=seed, verbose=False)
     return alg
@@ -173,13 +176,15 @@ def test_operator_parameters_are_read_every_generation():
             ref.next()
             new.next()
             assert np.array_equal(ref.pop.get("X"), new.pop.get("X")), g
-        ref = _setup(NSGA2, problem, 6, crossover=SBX(eta=np.float32(15.3)))
-        new = _setup(ColumnNSGA2, problem, 6, crossover=SBX(eta=np.float32(15.3)))
+        ref = _setup(NSGA2, problem, 6, crossover=SBX(eta=np.float32(15.3), prob=0.9))
+        new = _setup(ColumnNSGA2, problem, 6, crossover=SBX(eta=np.float32(15.3), prob=0.9))
         for g in range(4):
             ref.next()
             new.next()
             assert np.array_equal(ref.pop.get("X"), new.pop.get("X")), g
         assert new._kernels()[1] is None
+    assert (NSGA2().mating.crossover.prob.value, NSGA2().mating.mutation.eta.value) == (0.9, 20), \
+        "the test changed pymoo's shared default operators"
 
 
 def test_compiled_draws_equal_numpy_generator():
