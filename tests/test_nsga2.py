@@ -2,10 +2,12 @@
 import numpy as np
 import pymoo
 import pytest
+from numba import njit
 from pymoo.algorithms.moo.nsga2 import NSGA2
 from pymoo.core.problem import Problem
 from pymoo.operators.mutation.pm import PM
 
+from railopt.fast import genetic
 from railopt.optimize import nsga2 as col
 from railopt.optimize.nsga2 import ColumnNSGA2, make_nsga2, tournament_winners
 from railopt.optimize.population import fast_population_access
@@ -114,8 +116,8 @@ def test_every_generation_equals_pymoo_nsga2_with_numpy_draws(seed, monkeypatch)
     round is pymoo's operators with NumPy's draws: the same generations."""
     monkeypatch.setattr(col, "compiled_draws", lambda random_state: False)
     called = []
-    monkeypatch.setattr(ColumnNSGA2, "_mate_operators",
-                        lambda self, c, n, f=ColumnNSGA2._mate_operators: called.append(n) or f(self, c, n))
+    monkeypatch.setattr(ColumnNSGA2, "_mate",
+                        lambda self, c, n, f=ColumnNSGA2._mate: called.append(n) or f(self, c, n))
     for ref, new in _lockstep(NSGA2, ColumnNSGA2, Plateau(True), seed, pop=24, gens=12):
         for key in ("X", "F", "CV"):
             assert np.array_equal(ref.pop.get(key), new.pop.get(key)), key
@@ -191,7 +193,6 @@ def test_compiled_draws_equal_numpy_generator():
     """``permutation(n)``, ``integers(0, n)`` and ``random()`` drawn in the kernels from the bit generator
     against ``Generator``'s own, interleaved (the half of a 64-bit draw that ``next_uint32`` keeps), for
     sizes with rejections in both bounded draws, from PCG64 and from other bit generators."""
-    from railopt.fast import genetic
     sizes = np.array([1, 2, 3, 4, 5, 6, 7, 8, 9, 17, 31, 32, 33, 100, 101, 129, 255, 256, 257, 3000,
                       2 ** 16 + 1, 2 ** 20 + 3, 5, 2, 1], dtype=np.int64)
     for kind in (np.random.PCG64, np.random.Philox, np.random.SFC64):
@@ -293,7 +294,6 @@ def test_compiled_survival_equals_pymoo_rank_and_crowding():
     import moocore
     from pymoo.core.population import Population
     from pymoo.operators.survival.rank_and_crowding import RankAndCrowding
-    from railopt.fast import genetic
     rng = np.random.default_rng(21)
     problem = Problem(n_var=1, n_obj=3, xl=np.zeros(1), xu=np.ones(1))
     split = 0
@@ -377,7 +377,6 @@ def test_duplicate_rows_equal_pymoo_also_at_the_threshold(eps):
     copies and NaN rows: the same rows as pymoo's ``DefaultDuplicateElimination``."""
     from pymoo.core.duplicate import DefaultDuplicateElimination
     from pymoo.core.population import Population
-    from railopt.fast import genetic
     rng = np.random.default_rng(5)
     X = rng.random((40, 3))
     X[5] = X[1]
@@ -397,7 +396,7 @@ def test_duplicate_rows_equal_pymoo_also_at_the_threshold(eps):
     if eps > 0:                                  # a grid of spacing eps: more pairs in doubt than rows
         g = np.arange(8) * eps
         G = np.column_stack([np.repeat(g, 8), np.tile(g, 8), np.zeros(64)])
-        near, doubt, complete = genetic.near_rows(G, G, True, eps)
+        near, doubt, complete = _near_rows(G, G, True, eps)
         assert not complete
         ref = elim._do(Population.new("X", G), None, np.zeros(len(G), dtype=bool))
         assert np.array_equal(ref, col.duplicate_rows(G, None, eps))
@@ -409,13 +408,19 @@ def test_warm_up_compiles_the_signatures_the_generation_uses():
     run would compile again."""
     from numba.core.registry import CPUDispatcher
 
-    from railopt.fast import genetic, warmup
+    from railopt.fast import warmup
     warmup._genetic_kernels()
     for _ in _lockstep(ColumnNSGA2, ColumnNSGA2, Plateau(True), 4, pop=16, gens=4):
         pass
     kernels = {n: k for n, k in vars(genetic).items() if isinstance(k, CPUDispatcher)}
     assert {"offspring", "rank_and_crowding", "sbx_offspring", "pm_offspring", "draws_probe", "duplicates"} <= set(kernels)
     assert {n: len(k.signatures) for n, k in kernels.items()} == {n: 1 for n in kernels}
+
+
+@njit
+def _near_rows(X, Y, lower, eps):
+    """:func:`railopt.fast.genetic._near_rows` (the sums-of-squares pass of ``duplicates``), with its doubtful pairs."""
+    return genetic._near_rows(X, Y, lower, eps)
 
 
 def _near_rows_every_pair(X, Y, lower, eps):
@@ -452,7 +457,6 @@ def test_near_rows_equals_the_test_of_every_pair(eps):
     """The pruned duplicate test against every pair: copies, pairs at and around ``eps`` in the first or a
     later coordinate, differences that underflow, signed zeros, NaN in the first or a later coordinate,
     equal first coordinates, and more doubtful pairs than rows (the ``complete`` flag)."""
-    from railopt.fast import genetic
     rng = np.random.default_rng(11)
     cases = 0
     for trial in range(60):
@@ -474,7 +478,7 @@ def test_near_rows_equals_the_test_of_every_pair(eps):
             X[:, 1:] = 0.0
             X[:, 0] = eps * np.arange(n)
         for lower in (True, False):
-            got = genetic.near_rows(np.ascontiguousarray(X), np.ascontiguousarray(Y), lower, eps)
+            got = _near_rows(np.ascontiguousarray(X), np.ascontiguousarray(Y), lower, eps)
             want = _near_rows_every_pair(X, Y, lower, eps)
             assert got[2] == want[2], (trial, lower)
             if want[2]:                             # complete: the rows and the doubtful pairs

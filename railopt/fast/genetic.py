@@ -42,7 +42,7 @@ from numba import njit, objmode, types
 from numba.extending import intrinsic, register_jitable
 
 __all__ = ["bit_generator", "draws_match", "draws_probe", "offspring", "sbx_offspring", "pm_offspring",
-           "tournament", "near_rows", "duplicates", "crowding_distance", "rank_and_crowding"]
+           "tournament", "duplicates", "crowding_distance", "rank_and_crowding"]
 
 
 # -- NumPy's Generator draws inside the kernels ---------------------------------------------------------
@@ -531,12 +531,6 @@ def _near_rows(X, Y, lower, eps):
             doubt[nd, 0], doubt[nd, 1] = i, j
             nd += 1
     return near, doubt[:nd], True
-
-
-@njit(cache=True, nogil=True)
-def near_rows(X, Y, lower, eps):
-    """:func:`_near_rows`."""
-    return _near_rows(X, Y, lower, eps)
 
 
 def _cdist_near(X, Y, lower, eps):

@@ -58,7 +58,6 @@ def _genetic_kernels() -> None:
     g.draws_match(type(rng.bit_generator))
     g.tournament(rng.integers(0, len(Y), (6, 2)), F, CV, crowding)
     for lower in (True, False):
-        g.near_rows(Y, Y[:3], lower, 1e-16)
         g.duplicates(Y, Y[:3], lower, 1e-16)
     g.crowding_distance(F)
     g.rank_and_crowding(bg, F, 5)

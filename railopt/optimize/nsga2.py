@@ -176,12 +176,18 @@ def tournament_winners(P: np.ndarray, F: np.ndarray, CV: np.ndarray, crowding: n
     return S[:, None]
 
 
+def compiled_crowding(func, F: np.ndarray) -> bool:
+    """Whether the compiled crowding distance is ``func`` on ``F``: pymoo's ``"cd"`` crowding (no duplicate
+    filter) on finite values of fewer than 8 objectives."""
+    return (type(func) is FunctionalDiversity and func.function is calc_crowding_distance
+            and not func.filter_out_duplicates and F.ndim == 2 and F.shape[1] < 8 and bool(np.isfinite(F).all()))
+
+
 def crowding_of(func, F: np.ndarray, n_remove: int) -> np.ndarray:
-    """``func.do(F, n_remove=n_remove)``: compiled (:func:`railopt.fast.genetic.crowding_distance`) for
-    pymoo's ``"cd"`` crowding on finite values of fewer than 8 objectives, pymoo's own otherwise."""
+    """``func.do(F, n_remove=n_remove)``: compiled (:func:`railopt.fast.genetic.crowding_distance`) where
+    :func:`compiled_crowding`, pymoo's own otherwise."""
     F = np.asarray(F, dtype=float)
-    if (type(func) is FunctionalDiversity and func.function is calc_crowding_distance
-            and not func.filter_out_duplicates and F.ndim == 2 and F.shape[1] < 8 and np.isfinite(F).all()):
+    if compiled_crowding(func, F):
         return genetic.crowding_distance(np.ascontiguousarray(F))
     return func.do(F, n_remove=n_remove)
 
@@ -391,11 +397,6 @@ class ColumnNSGA2(LazyColumns, NSGA2):
                 **{f"data_{k}": c[k].copy() for k in self._DATA}}
 
     # -- infill: pymoo's InfillCriterion.do + Mating._do + TournamentSelection + Crossover.do + Mutation.do
-    def _mate(self, c: dict, n_offsprings: int) -> np.ndarray:
-        """One mating round with pymoo's operators on the columns (where :func:`railopt.fast.genetic.offspring`
-        does not make the generation's offspring)."""
-        return self._mate_operators(c, n_offsprings)
-
     def _round_parameters(self) -> tuple | None:
         """The scalar parameters of :func:`railopt.fast.genetic.offspring` (crossover probability, SBX,
         its ``eps``, mutation probability, PM, ``at_least_once``), or ``None`` where the round is not the
@@ -421,8 +422,9 @@ class ColumnNSGA2(LazyColumns, NSGA2):
         bg = self._handle()
         return bg, None if bg is None else self._round_parameters()
 
-    def _mate_operators(self, c: dict, n_offsprings: int) -> np.ndarray:
-        """The mating round with pymoo's draws and the operators :func:`sbx` and :func:`pm`."""
+    def _mate(self, c: dict, n_offsprings: int) -> np.ndarray:
+        """One mating round with pymoo's draws and the operators :func:`sbx` and :func:`pm` (where
+        :func:`railopt.fast.genetic.offspring` does not make the generation's offspring)."""
         problem, rs, cx, mut = self.problem, self.random_state, self.mating.crossover, self.mating.mutation
         n_matings = math.ceil(n_offsprings / cx.n_offsprings)
         sel = self.mating.selection
@@ -536,14 +538,10 @@ class ColumnNSGA2(LazyColumns, NSGA2):
 
     def _compiled_survival(self, F: np.ndarray) -> bool:
         """Whether :func:`railopt.fast.genetic.rank_and_crowding` is this survival: pymoo's sorting by
-        ``pareto_rank`` (no dominator, no epsilon), the ``"cd"`` crowding, finite ``F`` of fewer than 8
-        objectives, and the compiled draws."""
-        surv = self.survival
-        nds, func = surv.nds, surv.crowding_func
+        ``pareto_rank`` (no dominator, no epsilon), :func:`compiled_crowding`, and the compiled draws."""
+        nds = self.survival.nds
         return (self._handle() is not None and type(nds) is NonDominatedSorting and nds.dominator is None
-                and nds.epsilon is None and type(func) is FunctionalDiversity
-                and func.function is calc_crowding_distance and not func.filter_out_duplicates
-                and F.ndim == 2 and F.shape[1] < 8 and bool(np.isfinite(F).all()))
+                and nds.epsilon is None and compiled_crowding(self.survival.crowding_func, F))
 
     def _survivors(self, c: dict, n_survive: int) -> tuple[np.ndarray, dict, list]:
         """The rows of ``c`` that survive to ``n_survive``, ``c`` with the new rank and crowding, and the
