@@ -59,6 +59,9 @@ class StrategySpec:
     #: controller inputs a static nonlinearity feeds (left open by :func:`railopt.system.build`; the
     #: time-domain route of :mod:`railopt.evaluator` closes them); empty for a linear strategy
     open_inputs: tuple[str, ...] = ()
+    #: ``build`` reads the plant's matrices (an LQG design): :func:`railopt.system.build` connects the plant
+    #: first and hands it over; otherwise ``build`` gets ``plant=None``
+    needs_plant: bool = False
 
     def param(self, name: str) -> ParamSpec:
         for p in self.params:
@@ -429,7 +432,7 @@ STRATEGIES: dict[str, StrategySpec] = {
                           "Bryson maximum deflection integral"),
                 ParamSpec("meas_noise", "(m/s^2)^2 s", 1e-8, (1e-14, 1.0), True, True,
                           "accelerometer noise intensity ('tiny', thesis 6.6)")),
-        lqg_block, True, "LQG HPF output-feedback regulator (Eq. 5.8-5.15, Fig. 5.9)"),
+        lqg_block, True, "LQG HPF output-feedback regulator (Eq. 5.8-5.15, Fig. 5.9)", needs_plant=True),
 }
 
 

@@ -99,9 +99,9 @@ def _is_arrays(values: Mapping[str, np.ndarray]) -> bool:
     return True
 
 
-def build_plant(values: Mapping[str, np.ndarray], config: Config) -> tuple[SSBatch, np.ndarray]:
-    """Vehicle with its passive secondary: inputs ``vw1..4, Fu1, Fu2``."""
-    values = values if _is_arrays(values) else as_arrays(values)
+def _plant_wiring(values: Mapping[str, np.ndarray], config: Config):
+    """The blocks of the vehicle with its passive secondary and their wiring: ``(blocks, connections,
+    inputs, outputs, ok)`` for :func:`railopt.linear.connect` (inputs ``vw1..4, Fu1, Fu2``)."""
     P = population_size(values)
     dec = decompose(secondary_network(config), values, P, prefix="sec")
     veh = side_view(values, dec.k0, dec.c0, dec.b0)
@@ -121,7 +121,47 @@ def build_plant(values: Mapping[str, np.ndarray], config: Config) -> tuple[SSBat
     inputs = {f"vw{j}": {f"vw{j}": 1.0} for j in range(1, 5)}
     inputs.update({f"Fu{i}": {f"F{i}": 1.0} for i in (1, 2)})
     outputs = list(veh.outputs) + ["Fs1", "Fs2"]
-    return connect(blocks, conn, inputs, outputs), dec.ok
+    return blocks, conn, inputs, outputs, dec.ok
+
+
+def build_plant(values: Mapping[str, np.ndarray], config: Config) -> tuple[SSBatch, np.ndarray]:
+    """Vehicle with its passive secondary: inputs ``vw1..4, Fu1, Fu2``."""
+    values = values if _is_arrays(values) else as_arrays(values)
+    blocks, conn, inputs, outputs, ok = _plant_wiring(values, config)
+    return connect(blocks, conn, inputs, outputs), ok
+
+
+def _loop_wiring(ctrl: SSBatch, act: SSBatch, open_inputs: tuple[str, ...]) -> dict:
+    """Connections of the controller and actuator inputs (to the plant's outputs and the commanded forces)
+    and of the plant's force inputs ``Fu_in1, Fu_in2`` (to the applied forces)."""
+    conn: dict = {}
+    for name in ctrl.inputs:
+        if name not in open_inputs:
+            conn[name] = {name.split(":", 1)[-1]: 1.0}
+    for name in act.inputs:
+        if name.startswith("Fc_in"):
+            conn[name] = {f"Fc{name[-1]}": 1.0}
+        else:
+            conn[name] = {name.split(":", 1)[-1]: 1.0}
+    conn["Fu_in1"] = {"Fa1": 1.0}
+    conn["Fu_in2"] = {"Fa2": 1.0}
+    return conn
+
+
+def _flattened(plant_conn: dict, plant_inputs: dict, loop_conn: dict) -> dict:
+    """The connections of one connect of the plant's blocks with the controller and actuator: the plant's
+    own, the loop's, and each plant force input ``Fu_i`` (fed by ``Fu_in_i``) wired straight to the block
+    inputs it feeds."""
+    conn = {dest: dict(srcs) for dest, srcs in plant_conn.items()}
+    for name, srcs in loop_conn.items():
+        if not name.startswith("Fu_in"):
+            conn[name] = srcs
+            continue
+        for dest, gain in plant_inputs["Fu" + name[len("Fu_in"):]].items():
+            into = conn.setdefault(dest, {})
+            for src, g in srcs.items():
+                into[src] = into.get(src, 0.0) + gain * g
+    return conn
 
 
 def build(values: Mapping[str, np.ndarray], config: Config, ctrl: SSBatch | None = None,
@@ -132,11 +172,21 @@ def build(values: Mapping[str, np.ndarray], config: Config, ctrl: SSBatch | None
     named in ``open_inputs`` are left unconnected and become inputs of the closed
     loop after ``vw1..vw4``; the strategy's own ``open_inputs`` (the force of a
     static nonlinearity, fed by the time-domain route) are always left open.
+
+    The plant's blocks, the controller and the actuator are connected at once
+    (one :func:`railopt.linear.connect`); a strategy whose design reads the
+    plant's matrices (``StrategySpec.needs_plant``: LQG) gets the plant connected
+    first (:func:`build_plant`), then the loop around it.
     """
     values = as_arrays(values)
-    plant, ok = build_plant(values, config)
-    P = plant.size
+    P = population_size(values)
     strategy = STRATEGIES[config.strategy]
+    nested = ctrl is None and strategy.build is not None and strategy.needs_plant
+    if nested:
+        plant, ok = build_plant(values, config)
+    else:
+        blocks, plant_conn, plant_inputs, plant_outputs, ok = _plant_wiring(values, config)
+        plant = None
     if ctrl is None and strategy.build:
         ctrl = strategy.build(values, plant, config.track)
         open_inputs = tuple(open_inputs) + tuple(i for i in strategy.open_inputs if i not in open_inputs)
@@ -146,20 +196,14 @@ def build(values: Mapping[str, np.ndarray], config: Config, ctrl: SSBatch | None
     act = act_spec.build(values, plant, config.track) if act_spec.build else None
     if act is None:
         act = static_gain(np.eye(2), ("Fc_in1", "Fc_in2"), ("Fa1", "Fa2"))
-    conn: dict = {}
-    for name in ctrl.inputs:
-        if name not in open_inputs:
-            conn[name] = {name.split(":", 1)[-1]: 1.0}
-    for name in act.inputs:
-        if name.startswith("Fc_in"):
-            conn[name] = {f"Fc{name[-1]}": 1.0}
-        else:
-            conn[name] = {name.split(":", 1)[-1]: 1.0}
-    plant = rename(plant, inputs={"Fu1": "Fu_in1", "Fu2": "Fu_in2"})
-    conn["Fu_in1"] = {"Fa1": 1.0}
-    conn["Fu_in2"] = {"Fa2": 1.0}
-    outputs = list(plant.outputs) + ["Fc1", "Fc2", "Fa1", "Fa2"]
-    sys = connect([plant, ctrl, act], conn, [f"vw{j}" for j in range(1, 5)] + list(open_inputs), outputs)
+    conn = _loop_wiring(ctrl, act, tuple(open_inputs))
+    inputs = [f"vw{j}" for j in range(1, 5)] + list(open_inputs)
+    if nested:
+        plant = rename(plant, inputs={"Fu1": "Fu_in1", "Fu2": "Fu_in2"})
+        sys = connect([plant, ctrl, act], conn, inputs, list(plant.outputs) + ["Fc1", "Fc2", "Fa1", "Fa2"])
+    else:
+        sys = connect(blocks + [ctrl, act], _flattened(plant_conn, plant_inputs, conn), inputs,
+                      plant_outputs + ["Fc1", "Fc2", "Fa1", "Fa2"])
     for block in (ctrl, act):               # a block that could not be designed for a design (NaN): not realisable
         ok = ok & block.finite()            # (a block of one design applies to all)
     return ClosedLoop(sys, ok, values, config)

@@ -375,3 +375,41 @@ def test_side_view_outputs_are_the_numpy_rows_of_its_state_equations(shared):
         want_C[:, R[f"{coord}_dot"], 6 + k] = 1.0
     np.testing.assert_array_equal(C.view(np.int64), want_C.view(np.int64))
     np.testing.assert_array_equal(D.view(np.int64), want_D.view(np.int64))
+
+
+@pytest.mark.parametrize("study, sets, network", [
+    ("modal_s4", [], None), ("local_cf_s2", [], None), ("adaptive_s2", [], None), ("passive_s6", [], None),
+    ("modal_s4", ["actuator.type=electromechanical"], None),
+    ("local_cf_s2", ["actuator.type=electromechanical"], "(k1 - b1) | c1 | (k2 - (b2 | c2))")])
+def test_closed_loop_in_one_connect_equals_plant_first_then_loop(study, sets, network, monkeypatch):
+    """build connects the plant's blocks, the controller and the actuator at once; connecting the plant
+    first (build_plant) and then the loop around it, as for an LQG design, gives the same system: the
+    same signals and, entry by entry, the same numbers (not merely close ones)."""
+    import dataclasses
+    from railopt.controllers import STRATEGIES
+    from railopt.study import load_study, random_designs
+    st = load_study(f"configs/{study}.yaml", sets)
+    values, config = st.design_values(random_designs(st, 12, 4)), st.config
+    if network:
+        config = dataclasses.replace(config, layout="custom", network=network)
+        values = dict(values, k1=8e5, b1=np.linspace(1e3, 3e4, 12), c1=2e4, k2=1e6, b2=5e3,
+                      c2=np.linspace(1e3, 1e4, 12))
+    once = build(values, config)
+    spec = STRATEGIES[config.strategy]
+    assert not spec.needs_plant
+    monkeypatch.setitem(STRATEGIES, config.strategy, dataclasses.replace(spec, needs_plant=True))
+    nested = build(values, config)
+    assert (once.sys.states, once.sys.inputs, once.sys.outputs) == (nested.sys.states, nested.sys.inputs,
+                                                                    nested.sys.outputs)
+    for X in "ABCD":
+        a, b = getattr(once.sys, X), getattr(nested.sys, X)
+        assert np.array_equal(a, b) and np.array_equal(np.signbit(a), np.signbit(b)), X
+    assert np.array_equal(once.ok, nested.ok)
+    assert np.abs(once.sys.A).max() > 0 and once.sys.nstates > 12 + 4           # the loop's states are in it
+
+
+def test_lqg_design_reads_the_plant_connected_first():
+    """The LQG strategy designs from the plant's matrices, so build hands its controller the plant."""
+    from railopt.controllers import STRATEGIES
+    assert STRATEGIES["lqg"].needs_plant
+    assert [name for name, spec in STRATEGIES.items() if spec.needs_plant] == ["lqg"]

@@ -40,6 +40,7 @@ same time grid), organised for speed:
 """
 from __future__ import annotations
 
+import math
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
@@ -116,7 +117,7 @@ def _parallel(kernel, args, count: int, threads: int, chunk: int = 1):
     """Run ``kernel(*args, lo, hi)`` over ``range(count)`` on ``threads`` threads (the caller's and
     ``threads - 1`` workers), each taking the next span as it finishes one.
 
-    Guided spans: a quarter of what is left per thread, at least ``chunk`` designs, so that the
+    Guided spans: half of a thread's share of what is left, at least ``chunk`` designs, so that the
     threads finish within about ``chunk`` designs of each other with few spans.
     """
     if threads <= 1 or count <= chunk:
@@ -129,7 +130,7 @@ def _parallel(kernel, args, count: int, threads: int, chunk: int = 1):
         while True:
             with lock:
                 lo = state[0]
-                hi = min(count, lo + max(chunk, -(-(count - lo) // (4 * threads))))
+                hi = min(count, lo + max(chunk, -(-(count - lo) // (2 * threads))))
                 state[0] = hi
             if lo >= count:
                 return
@@ -243,40 +244,61 @@ def _half_inputs(basis: Basis, acc: np.ndarray) -> tuple[np.ndarray, np.ndarray,
     return out
 
 
+def _zeros(shapes) -> list[np.ndarray]:
+    """Zero arrays of the given shapes (float; a shape ending in ``int``: int64), views of one allocation."""
+    kinds = [s[-1] is int for s in shapes]
+    shapes = [s[:-1] if k else s for s, k in zip(shapes, kinds)]
+    sizes = [math.prod(s) for s in shapes]
+    flat = np.zeros(sum(sizes))
+    ints = flat.view(np.int64)
+    out, at = [], 0
+    for shape, size, k in zip(shapes, sizes, kinds):
+        out.append((ints if k else flat)[at:at + size].reshape(shape))
+        at += size
+    return out
+
+
 def _run(A, B, Cs, Cg, basis: Basis, track: Track, tau, dt, acc, ksteps, integral, threads):
-    """Kernels on a compact sub-population with one basis: ``(Y, info, peaks)``."""
+    """Kernels on a compact sub-population with one basis: ``(Y, info, peaks)``.
+
+    Each span of designs runs :func:`kernels.phase_stochastic` and then :func:`kernels.phase_gradient`
+    on the same thread (one pass over the population: the threads wait for each other once)."""
     P = A.shape[0]
     ne, no = basis.eidx.shape[0], basis.oidx.shape[0]
     me, mo = basis.ieidx.shape[0], basis.ioidx.shape[0]
-    pg = Cg.shape[1]
-    Y = np.full((P, Cs.shape[1], Cs.shape[1]), np.inf)
-    info = np.zeros(P, dtype=np.int64)
+    pg, ps = Cg.shape[1], Cs.shape[1]
     width = lambda nz: -(-(nz + pg) // 4) * 4 if nz else 0   # [z_next; y] rows, padded for the vector loop
-    halves = []
+    shapes = []
     for nh, mh in ((ne, me), (no, mo)):     # stopping data (kernels._decay_data), then the Schur data
-        halves.append([np.zeros((P, nh, nh)), np.zeros((P, nh, mh)), np.zeros((P, pg, mh)), np.zeros((P, pg)),
-                       np.zeros((P, pg, nh)), np.zeros((P, nh), dtype=np.int64), np.zeros(P, dtype=np.int64),
-                       np.zeros((P, pg, nh)), np.zeros((P, nh, 2)), np.zeros((P, nh, mh)),
-                       np.zeros((P, nh, nh)), np.zeros((P, nh, mh)), np.zeros((P, pg, nh + mh))])
-    decay = halves[0] + halves[1]
-    run = np.ones(P, dtype=np.bool_)
-    a = -1.0 / track.eps
-    _parallel(kernels.phase_stochastic,
-              (A, B, Cs, Cg, run, basis.eidx, basis.ew, basis.oidx, basis.ow,
-               basis.ieidx, basis.iew, basis.ioidx, basis.iow,
-               a, noise_intensity(track), dt, ksteps, tau, integral, MARGIN,
-               _probes(ne + me + no + mo), RESIDUAL_TOL, MODAL_BOUND, Y, info, *decay), P, threads, chunk=2)
+        shapes += [(P, nh, nh), (P, nh, mh), (P, pg, mh), (P, pg), (P, pg, nh), (P, nh, int), (P, int),
+                   (P, pg, nh), (P, nh, 2), (P, nh, mh), (P, nh, nh), (P, nh, mh), (P, pg, nh + mh)]
+    if pg:
+        shapes += [(P, ne + me, width(ne + me)), (P, me, width(ne + me)),
+                   (P, no + mo, width(no + mo)), (P, mo, width(no + mo))]
+    shapes += [(P, int), (P, int), (P, int)]
+    *decay, info, steps, modal = _zeros(shapes)
+    decay, zoh = decay[:26], decay[26:]
+    Y = np.full((P, ps, ps), np.inf)
     peaks = np.full((P, pg), np.nan)
-    steps = np.zeros(P, dtype=np.int64)
-    modal = np.zeros(P, dtype=np.int64)
+    run = np.ones(P, dtype=np.bool_)
+    ok = np.zeros(P, dtype=np.bool_)
+    a = -1.0 / track.eps
+    stochastic = (A, B, Cs, Cg, run, basis.eidx, basis.ew, basis.oidx, basis.ow,
+                  basis.ieidx, basis.iew, basis.ioidx, basis.iow,
+                  a, noise_intensity(track), dt, ksteps, tau, integral, MARGIN,
+                  _probes(ne + me + no + mo), RESIDUAL_TOL, MODAL_BOUND, Y, info, *decay)
     if pg:
         acc_h, change, k_quiet = _half_inputs(basis, acc)
-        zoh = [np.zeros((P, ne + me, width(ne + me))), np.zeros((P, me, width(ne + me))),
-               np.zeros((P, no + mo, width(no + mo))), np.zeros((P, mo, width(no + mo)))]
-        _parallel(kernels.phase_gradient, (*zoh, acc_h, change, me, *decay, a, RECORD_TOL, dt, k_quiet, STOP_EARLY,
-                                           info == kernels.OK, peaks, steps, modal),
-                  P, threads, chunk=2)
-    counts = kernels.route_counts(info, halves[0][6], halves[1][6], no > 0, modal, steps)
+        gradient = (*zoh, acc_h, change, me, *decay, a, RECORD_TOL, dt, k_quiet, STOP_EARLY, ok, peaks, steps, modal)
+
+        def span(lo, hi):
+            kernels.phase_stochastic(*stochastic, lo, hi)
+            np.equal(info[lo:hi], kernels.OK, out=ok[lo:hi])
+            kernels.phase_gradient(*gradient, lo, hi)
+        _parallel(span, (), P, threads, chunk=2)
+    else:
+        _parallel(kernels.phase_stochastic, stochastic, P, threads, chunk=2)
+    counts = kernels.route_counts(info, decay[6], decay[19], no > 0, modal, steps)
     for name, c in zip(("modal_bound", "modal_steps", "modal_records", "gradient_steps"), counts):
         last_run[name] = last_run.get(name, 0) + int(c)
     last_run["gradient_steps_full"] = last_run.get("gradient_steps_full", 0) + int(counts[4]) * acc.shape[0]
