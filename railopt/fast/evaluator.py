@@ -244,18 +244,33 @@ def _half_inputs(basis: Basis, acc: np.ndarray) -> tuple[np.ndarray, np.ndarray,
     return out
 
 
-def _zeros(shapes) -> list[np.ndarray]:
-    """Zero arrays of the given shapes (float; a shape ending in ``int``: int64), views of one allocation."""
-    kinds = [s[-1] is int for s in shapes]
-    shapes = [s[:-1] if k else s for s, k in zip(shapes, kinds)]
-    sizes = [math.prod(s) for s in shapes]
-    flat = np.zeros(sum(sizes))
-    ints = flat.view(np.int64)
-    out, at = [], 0
-    for shape, size, k in zip(shapes, sizes, kinds):
-        out.append((ints if k else flat)[at:at + size].reshape(shape))
-        at += size
-    return out
+_WORK = threading.local()
+
+
+def _workspace(shapes) -> list[np.ndarray]:
+    """Zeroed arrays of the given shapes (float; a shape ending in ``int``: int64), views of one buffer
+    that each thread keeps per set of shapes and zeroes again on every call (the kernels' scratch of
+    :func:`_run`, never returned: a population of the same size every generation finds its arrays made)."""
+    key = tuple(shapes)
+    kept = getattr(_WORK, "kept", None)
+    if kept is None:
+        kept = _WORK.kept = {}
+    hit = kept.get(key)
+    if hit is None:
+        kinds = [s[-1] is int for s in shapes]
+        dims = [s[:-1] if k else s for s, k in zip(shapes, kinds)]
+        sizes = [math.prod(s) for s in dims]
+        flat = np.empty(sum(sizes))
+        ints = flat.view(np.int64)
+        views, at = [], 0
+        for shape, size, k in zip(dims, sizes, kinds):
+            views.append((ints if k else flat)[at:at + size].reshape(shape))
+            at += size
+        if len(kept) >= 4:
+            kept.clear()
+        hit = kept[key] = (flat, views)
+    hit[0].fill(0.0)
+    return list(hit[1])
 
 
 def _run(A, B, Cs, Cg, basis: Basis, track: Track, tau, dt, acc, ksteps, integral, threads):
@@ -275,9 +290,10 @@ def _run(A, B, Cs, Cg, basis: Basis, track: Track, tau, dt, acc, ksteps, integra
     if pg:
         shapes += [(P, ne + me, width(ne + me)), (P, me, width(ne + me)),
                    (P, no + mo, width(no + mo)), (P, mo, width(no + mo))]
-    shapes += [(P, int), (P, int), (P, int)]
-    *decay, info, steps, modal = _zeros(shapes)
+    shapes += [(P, int), (P, int)]
+    *decay, steps, modal = _workspace(shapes)
     decay, zoh = decay[:26], decay[26:]
+    info = np.zeros(P, dtype=np.int64)
     Y = np.full((P, ps, ps), np.inf)
     peaks = np.full((P, pg), np.nan)
     run = np.ones(P, dtype=np.bool_)
