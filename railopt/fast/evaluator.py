@@ -247,10 +247,13 @@ def _half_inputs(basis: Basis, acc: np.ndarray) -> tuple[np.ndarray, np.ndarray,
 _WORK = threading.local()
 
 
-def _workspace(shapes) -> list[np.ndarray]:
-    """Zeroed arrays of the given shapes (float; a shape ending in ``int``: int64), views of one buffer
-    that each thread keeps per set of shapes and zeroes again on every call (the kernels' scratch of
-    :func:`_run`, never returned: a population of the same size every generation finds its arrays made)."""
+def _workspace(shapes):
+    """Arrays of the given shapes (float; a shape ending in ``int``: int64), design-major views of one
+    buffer that each thread keeps per set of shapes: ``(buffer, offsets, numbers per design, views)``.
+
+    The views are not zeroed here: :func:`kernels.zero_designs` zeroes a span's designs on the thread
+    that runs the span, before its kernels (every design is in one span).  They are the kernels' scratch
+    of :func:`_run`, never returned, so a population of the same size every generation finds them made."""
     key = tuple(shapes)
     kept = getattr(_WORK, "kept", None)
     if kept is None:
@@ -262,15 +265,16 @@ def _workspace(shapes) -> list[np.ndarray]:
         sizes = [math.prod(s) for s in dims]
         flat = np.empty(sum(sizes))
         ints = flat.view(np.int64)
-        views, at = [], 0
+        views, offsets, at = [], [], 0
         for shape, size, k in zip(dims, sizes, kinds):
             views.append((ints if k else flat)[at:at + size].reshape(shape))
+            offsets.append(at)
             at += size
+        per_design = np.array([math.prod(s[1:]) for s in dims], dtype=np.int64)
         if len(kept) >= 4:
             kept.clear()
-        hit = kept[key] = (flat, views)
-    hit[0].fill(0.0)
-    return list(hit[1])
+        hit = kept[key] = (flat, np.array(offsets, dtype=np.int64), per_design, views)
+    return hit
 
 
 def _run(A, B, Cs, Cg, basis: Basis, track: Track, tau, dt, acc, ksteps, integral, threads):
@@ -291,7 +295,8 @@ def _run(A, B, Cs, Cg, basis: Basis, track: Track, tau, dt, acc, ksteps, integra
         shapes += [(P, ne + me, width(ne + me)), (P, me, width(ne + me)),
                    (P, no + mo, width(no + mo)), (P, mo, width(no + mo))]
     shapes += [(P, int), (P, int)]
-    *decay, steps, modal = _workspace(shapes)
+    flat, offsets, per_design, scratch = _workspace(shapes)
+    *decay, steps, modal = scratch
     decay, zoh = decay[:26], decay[26:]
     info = np.zeros(P, dtype=np.int64)
     Y = np.full((P, ps, ps), np.inf)
@@ -308,12 +313,15 @@ def _run(A, B, Cs, Cg, basis: Basis, track: Track, tau, dt, acc, ksteps, integra
         gradient = (*zoh, acc_h, change, me, *decay, a, RECORD_TOL, dt, k_quiet, STOP_EARLY, ok, peaks, steps, modal)
 
         def span(lo, hi):
+            kernels.zero_designs(flat, offsets, per_design, lo, hi)
             kernels.phase_stochastic(*stochastic, lo, hi)
             np.equal(info[lo:hi], kernels.OK, out=ok[lo:hi])
             kernels.phase_gradient(*gradient, lo, hi)
-        _parallel(span, (), P, threads, chunk=2)
     else:
-        _parallel(kernels.phase_stochastic, stochastic, P, threads, chunk=2)
+        def span(lo, hi):
+            kernels.zero_designs(flat, offsets, per_design, lo, hi)
+            kernels.phase_stochastic(*stochastic, lo, hi)
+    _parallel(span, (), P, threads, chunk=2)
     counts = kernels.route_counts(info, decay[6], decay[19], no > 0, modal, steps)
     for name, c in zip(("modal_bound", "modal_steps", "modal_records", "gradient_steps"), counts):
         last_run[name] = last_run.get(name, 0) + int(c)

@@ -81,6 +81,15 @@ def spread_peaks(peaks_u, where, info):
 
 
 @njit(cache=True, nogil=True)
+def zero_designs(flat, offsets, sizes, lo, hi):
+    """Zero designs ``lo:hi`` of the design-major arrays laid out in ``flat`` (array ``k`` from
+    ``offsets[k]``, ``sizes[k]`` numbers per design): the scratch of a span, zeroed by its own thread."""
+    for k in range(offsets.shape[0]):
+        for i in range(offsets[k] + lo * sizes[k], offsets[k] + hi * sizes[k]):
+            flat[i] = 0.0
+
+
+@njit(cache=True, nogil=True)
 def route_counts(info, kind_e, kind_o, odd, modal, steps):
     """Diagnostics of one kernel call: among the designs computed (``info`` OK), those bounded mode by
     mode in both halves (stopping-data kind > 0), those stepped mode by mode in both (kind 2), their
