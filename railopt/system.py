@@ -131,9 +131,12 @@ def build_plant(values: Mapping[str, np.ndarray], config: Config) -> tuple[SSBat
     return connect(blocks, conn, inputs, outputs), ok
 
 
+#: each plant force input and the applied actuator force that feeds it
+FORCE_INPUTS = {"Fu1": "Fa1", "Fu2": "Fa2"}
+
+
 def _loop_wiring(ctrl: SSBatch, act: SSBatch, open_inputs: tuple[str, ...]) -> dict:
-    """Connections of the controller and actuator inputs (to the plant's outputs and the commanded forces)
-    and of the plant's force inputs ``Fu_in1, Fu_in2`` (to the applied forces)."""
+    """Connections of the controller and actuator inputs (to the plant's outputs and the commanded forces)."""
     conn: dict = {}
     for name in ctrl.inputs:
         if name not in open_inputs:
@@ -143,24 +146,19 @@ def _loop_wiring(ctrl: SSBatch, act: SSBatch, open_inputs: tuple[str, ...]) -> d
             conn[name] = {f"Fc{name[-1]}": 1.0}
         else:
             conn[name] = {name.split(":", 1)[-1]: 1.0}
-    conn["Fu_in1"] = {"Fa1": 1.0}
-    conn["Fu_in2"] = {"Fa2": 1.0}
     return conn
 
 
 def _flattened(plant_conn: dict, plant_inputs: dict, loop_conn: dict) -> dict:
     """The connections of one connect of the plant's blocks with the controller and actuator: the plant's
-    own, the loop's, and each plant force input ``Fu_i`` (fed by ``Fu_in_i``) wired straight to the block
-    inputs it feeds."""
+    own, the loop's, and each applied force wired straight to the block inputs its plant force input
+    (:data:`FORCE_INPUTS`) feeds."""
     conn = {dest: dict(srcs) for dest, srcs in plant_conn.items()}
-    for name, srcs in loop_conn.items():
-        if not name.startswith("Fu_in"):
-            conn[name] = srcs
-            continue
-        for dest, gain in plant_inputs["Fu" + name[len("Fu_in"):]].items():
+    conn.update(loop_conn)
+    for fu, fa in FORCE_INPUTS.items():
+        for dest, gain in plant_inputs[fu].items():
             into = conn.setdefault(dest, {})
-            for src, g in srcs.items():
-                into[src] = into.get(src, 0.0) + gain * g
+            into[fa] = into.get(fa, 0.0) + gain
     return conn
 
 
@@ -199,7 +197,8 @@ def build(values: Mapping[str, np.ndarray], config: Config, ctrl: SSBatch | None
     conn = _loop_wiring(ctrl, act, tuple(open_inputs))
     inputs = [f"vw{j}" for j in range(1, 5)] + list(open_inputs)
     if nested:
-        plant = rename(plant, inputs={"Fu1": "Fu_in1", "Fu2": "Fu_in2"})
+        plant = rename(plant, inputs={fu: f"{fu}_in" for fu in FORCE_INPUTS})
+        conn.update({f"{fu}_in": {fa: 1.0} for fu, fa in FORCE_INPUTS.items()})
         sys = connect([plant, ctrl, act], conn, inputs, list(plant.outputs) + ["Fc1", "Fc2", "Fa1", "Fa2"])
     else:
         sys = connect(blocks + [ctrl, act], _flattened(plant_conn, plant_inputs, conn), inputs,

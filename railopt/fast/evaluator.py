@@ -287,17 +287,17 @@ def _run(A, B, Cs, Cg, basis: Basis, track: Track, tau, dt, acc, ksteps, integra
     me, mo = basis.ieidx.shape[0], basis.ioidx.shape[0]
     pg, ps = Cg.shape[1], Cs.shape[1]
     width = lambda nz: -(-(nz + pg) // 4) * 4 if nz else 0   # [z_next; y] rows, padded for the vector loop
-    shapes = []
-    for nh, mh in ((ne, me), (no, mo)):     # stopping data (kernels._decay_data), then the Schur data
-        shapes += [(P, nh, nh), (P, nh, mh), (P, pg, mh), (P, pg), (P, pg, nh), (P, nh, int), (P, int),
-                   (P, pg, nh), (P, nh, 2), (P, nh, mh), (P, nh, nh), (P, nh, mh), (P, pg, nh + mh)]
+    half = lambda nh, mh: [(P, nh, nh), (P, nh, mh), (P, pg, mh), (P, pg), (P, pg, nh), (P, nh, int), (P, int),
+                           (P, pg, nh), (P, nh, 2), (P, nh, mh), (P, nh, nh), (P, nh, mh), (P, pg, nh + mh)]
+    shapes = half(ne, me) + half(no, mo)    # stopping data (kernels._decay_data), then the Schur data
+    nd, kind = len(shapes), 6               # arrays of both halves; each half's kind of stopping data
     if pg:
         shapes += [(P, ne + me, width(ne + me)), (P, me, width(ne + me)),
                    (P, no + mo, width(no + mo)), (P, mo, width(no + mo))]
     shapes += [(P, int), (P, int)]
     flat, offsets, per_design, scratch = _workspace(shapes)
     *decay, steps, modal = scratch
-    decay, zoh = decay[:26], decay[26:]
+    decay, zoh = decay[:nd], decay[nd:]
     info = np.zeros(P, dtype=np.int64)
     Y = np.full((P, ps, ps), np.inf)
     peaks = np.full((P, pg), np.nan)
@@ -312,17 +312,15 @@ def _run(A, B, Cs, Cg, basis: Basis, track: Track, tau, dt, acc, ksteps, integra
         acc_h, change, k_quiet = _half_inputs(basis, acc)
         gradient = (*zoh, acc_h, change, me, *decay, a, RECORD_TOL, dt, k_quiet, STOP_EARLY, ok, peaks, steps, modal)
 
-        def span(lo, hi):
-            kernels.zero_designs(flat, offsets, per_design, lo, hi)
-            kernels.phase_stochastic(*stochastic, lo, hi)
+
+    def span(lo, hi):
+        kernels.zero_designs(flat, offsets, per_design, lo, hi)
+        kernels.phase_stochastic(*stochastic, lo, hi)
+        if pg:
             np.equal(info[lo:hi], kernels.OK, out=ok[lo:hi])
             kernels.phase_gradient(*gradient, lo, hi)
-    else:
-        def span(lo, hi):
-            kernels.zero_designs(flat, offsets, per_design, lo, hi)
-            kernels.phase_stochastic(*stochastic, lo, hi)
     _parallel(span, (), P, threads, chunk=2)
-    counts = kernels.route_counts(info, decay[6], decay[19], no > 0, modal, steps)
+    counts = kernels.route_counts(info, decay[kind], decay[nd // 2 + kind], no > 0, modal, steps)
     for name, c in zip(("modal_bound", "modal_steps", "modal_records", "gradient_steps"), counts):
         last_run[name] = last_run.get(name, 0) + int(c)
     last_run["gradient_steps_full"] = last_run.get("gradient_steps_full", 0) + int(counts[4]) * acc.shape[0]
