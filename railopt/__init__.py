@@ -31,9 +31,19 @@ def env_off(name: str) -> bool:
     return _os.environ.get(name, "1") in ("0", "false", "no", "off")
 
 
+class SizedValues(dict):
+    """Values that carry their :func:`population_size` (``size``), as :func:`railopt.system.as_arrays`
+    returns them: the size is taken several times per closed-loop build, and such a mapping is not
+    changed after it is made."""
+
+    __slots__ = ("size",)
+
+
 def population_size(values) -> int:
     """Designs in a mapping of values: the largest ``np.size`` of its values (an array's ``size`` read
-    directly; it is taken several times per closed-loop build)."""
+    directly; a :class:`SizedValues` gives its own)."""
+    if type(values) is SizedValues:
+        return values.size
     import numpy as np
     return max((v.size if isinstance(v, np.ndarray) else np.size(v)) for v in values.values())
 

@@ -56,7 +56,7 @@ from .analysis import gradient, ride, stochastic
 from .analysis.indices import (COVARIANCE_PAIRS, GRADIENT_OUTPUTS, STOCHASTIC_OUTPUTS, indices_from_stats,
                                sampling_errors)
 from .controllers import STRATEGIES
-from .linear import SSBatch
+from .linear import SSBatch, is_shared
 from .system import ClosedLoop, Config, build
 from .track import Track
 from .vehicle import delays
@@ -176,7 +176,9 @@ def _single(values: Mapping[str, np.ndarray], key: str) -> float:
 
 
 def _same(a: np.ndarray) -> bool:
-    """Every entry equal to the first, to ``np.allclose``'s tolerance."""
+    """Every entry equal to the first, to ``np.allclose``'s tolerance (an equal one first, compiled)."""
+    if is_shared(a):
+        return True
     a = np.asarray(a, dtype=float).ravel()
     return bool(np.abs(a - a[0]).max() <= 1e-8 + 1e-5 * abs(a[0]))
 

@@ -18,7 +18,7 @@ from typing import Mapping, Sequence
 import numpy as np
 from numba import njit
 
-__all__ = ["SSBatch", "append", "connect", "static_gain", "rename", "mix"]
+__all__ = ["SSBatch", "append", "connect", "static_gain", "rename", "mix", "is_shared"]
 
 
 def _names(prefix: str, n: int) -> tuple[str, ...]:
@@ -409,6 +409,20 @@ def nonzero_column_mask(flat):
     return keep
 
 
+def is_shared(x) -> bool:
+    """The same value for every design (NaN is never shared)."""
+    return _all_equal(np.ascontiguousarray(x, dtype=float).reshape(-1))
+
+
+@njit(cache=True, nogil=True)
+def _all_equal(x):
+    """``(x == x[0]).all()``: False for NaN."""
+    for v in x:
+        if not v == x[0]:
+            return False
+    return True
+
+
 @njit(cache=True, nogil=True)
 def maximum(a, b):
     """``np.maximum(a, b)`` of two numbers, compiled: NaN if either is NaN (the first one), ``a`` on a tie."""
@@ -698,7 +712,7 @@ def _connect_sparse(blocks, connections, inputs, outputs) -> SSBatch | None:
     leaf_p, cvals, (consts, cpos, pos_p, t1, t2, seg, slots, outs) = plan
     consts = consts.copy()
     consts[cpos] = cvals[0]
-    dense = [np.zeros((P, pat.shape[0] * pat.shape[1])) for _, pat in outs]
+    dense = [np.empty((P, pat.shape[0] * pat.shape[1])) for _, pat in outs]     # every entry written by the tape
     _run_tape(leaf_p, pos_p, consts, t1, t2, seg, slots,
               dense[0], outs[0][1].flat, outs[0][0], dense[1], outs[1][1].flat, outs[1][0],
               dense[2], outs[2][1].flat, outs[2][0], dense[3], outs[3][1].flat, outs[3][0])
@@ -713,16 +727,23 @@ TAPE_BLOCK = 64
 @njit(cache=True, nogil=True)
 def _run_tape(leaf_p, pos_p, consts, t1, t2, seg, slots, A, fa, sa, B, fb, sb, C, fc, sc, D, fd, sd):
     """Run a :class:`_Tape` for every design: ``w`` from the constants and the design's leaves, then each slot
-    ``w[slots[v]] = sum_{q in seg v} w[t1[q]] w[t2[q]]``, then the outputs scattered (flat indices ``f*``
-    of the dense matrices, from slots ``s*``).  Blocks of :data:`TAPE_BLOCK` designs share each operation
-    (the design is the inner dimension of ``w``); each design's sums run in the order of its terms."""
+    ``w[slots[v]] = sum_{q in seg v} w[t1[q]] w[t2[q]]``, then the outputs written whole: zeros, and the
+    slots ``s*`` at their flat indices ``f*`` of the dense matrices.  Blocks of :data:`TAPE_BLOCK` designs
+    share each operation (the design is the inner dimension of ``w``); each design's sums run in the order
+    of its terms."""
     P = A.shape[0]
     nb = TAPE_BLOCK
     W = consts.shape[0]
     w = np.empty((W, nb))
+    const = np.ones(W, dtype=np.bool_)         # the slots neither a design's leaf nor computed
+    for j in range(pos_p.shape[0]):
+        const[pos_p[j]] = False
+    for v in range(slots.shape[0]):
+        const[slots[v]] = False
     for k in range(W):
-        for b in range(nb):
-            w[k, b] = consts[k]
+        if const[k]:
+            for b in range(nb):
+                w[k, b] = consts[k]
     for d0 in range(0, P, nb):
         m = min(nb, P - d0)
         for j in range(pos_p.shape[0]):
@@ -744,10 +765,12 @@ def _run_tape(leaf_p, pos_p, consts, t1, t2, seg, slots, A, fa, sa, B, fb, sb, C
                 for b in range(m):
                     w[r, b] += w[i1, b] * w[i2, b]
         for X, f, sl in ((A, fa, sa), (B, fb, sb), (C, fc, sc), (D, fd, sd)):
-            for j in range(f.shape[0]):
-                r, c = sl[j], f[j]
-                for b in range(m):
-                    X[d0 + b, c] = w[r, b]
+            for b in range(m):                   # a design's row: the structural zeros, then the non-zeros
+                row = d0 + b
+                for c in range(X.shape[1]):
+                    X[row, c] = 0.0
+                for j in range(f.shape[0]):
+                    X[row, f[j]] = w[sl[j], b]
 
 
 def rename(sys: SSBatch, states=None, inputs=None, outputs=None) -> SSBatch:

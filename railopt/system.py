@@ -15,7 +15,7 @@ from typing import Mapping
 
 import numpy as np
 
-from . import population_size
+from . import SizedValues, population_size
 from .controllers import ACTUATORS, STRATEGIES
 from .linear import SSBatch, connect, rename, static_gain
 from .networks import LAYOUTS, Parallel, decompose, parse_network
@@ -72,7 +72,7 @@ def secondary_network(config: Config):
 def as_arrays(values: Mapping[str, float | np.ndarray], P: int | None = None) -> dict[str, np.ndarray]:
     """Broadcast every value to an array ``(P,)`` of its own (a 2-D value is kept as it is)."""
     P = P or population_size(values)
-    out = {}
+    out = SizedValues()
     for k, v in values.items():
         if isinstance(v, float):
             out[k] = np.full(P, v)
@@ -82,6 +82,7 @@ def as_arrays(values: Mapping[str, float | np.ndarray], P: int | None = None) ->
             out[k] = np.broadcast_to(np.asarray(v, dtype=float), (P,)).copy()
         else:
             out[k] = np.asarray(v)
+    out.size = max((v.size for v in out.values()), default=P)     # as population_size finds it
     return out
 
 
@@ -99,6 +100,13 @@ def _is_arrays(values: Mapping[str, np.ndarray]) -> bool:
     return True
 
 
+#: blocks of one design for all, made once and shared by every build (connect applies a block of one
+#: design to every design and only reads its matrices): the passive force less the inerter term,
+#: Fs_i = Fk_i + F_net,i, and the ideal actuator, Fa_i = Fc_i
+_PASSIVE_FORCE = static_gain(np.eye(2, 4) + np.eye(2, 4, 2), ("sFk1", "sFk2", "sFn1", "sFn2"), ("Fs1", "Fs2"))
+_IDEAL_ACTUATOR = static_gain(np.eye(2), ("Fc_in1", "Fc_in2"), ("Fa1", "Fa2"))
+
+
 def _plant_wiring(values: Mapping[str, np.ndarray], config: Config):
     """The blocks of the vehicle with its passive secondary and their wiring: ``(blocks, connections,
     inputs, outputs, ok)`` for :func:`railopt.linear.connect` (inputs ``vw1..4, Fu1, Fu2``)."""
@@ -113,8 +121,7 @@ def _plant_wiring(values: Mapping[str, np.ndarray], config: Config):
         conn[f"v_net{i}"] = {f"zDdot{i}": 1.0}
         conn[f"F{i}"] = {f"F_net{i}": 1.0}
     # passive force less the inerter term: Fs = k0 zD + c0 zD' + F_net
-    blocks.append(static_gain(np.eye(2, 4) + np.eye(2, 4, 2),       # one block for all designs
-                              ("sFk1", "sFk2", "sFn1", "sFn2"), ("Fs1", "Fs2")))
+    blocks.append(_PASSIVE_FORCE)
     for i in (1, 2):
         conn[f"sFk{i}"] = {f"Fk{i}": 1.0}
         conn[f"sFn{i}"] = {f"F_net{i}": 1.0}
@@ -193,7 +200,7 @@ def build(values: Mapping[str, np.ndarray], config: Config, ctrl: SSBatch | None
     act_spec = ACTUATORS[config.actuator]
     act = act_spec.build(values, plant, config.track) if act_spec.build else None
     if act is None:
-        act = static_gain(np.eye(2), ("Fc_in1", "Fc_in2"), ("Fa1", "Fa2"))
+        act = _IDEAL_ACTUATOR
     conn = _loop_wiring(ctrl, act, tuple(open_inputs))
     inputs = [f"vw{j}" for j in range(1, 5)] + list(open_inputs)
     if nested:

@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .linear import SSBatch
+from .linear import SSBatch, is_shared
 from .vocabulary import key_table
 
 __all__ = ["VEHICLE_KEYS", "AIRSPRINGS", "side_view", "MECH_STATES", "SIDE_VIEW_OUTPUTS", "COORDS", "delays"]
@@ -93,20 +93,6 @@ def _geometry(l_v, l_b):
 
 #: the values the mass matrix and the primary terms of side_view depend on (with b0)
 _MASS_KEYS = ("m_v", "I_vy", "m_b", "I_by", "l_v", "l_b", "k_p", "c_p")
-
-
-def _shared(x) -> bool:
-    """The same value for every design (NaN is never shared)."""
-    return _all_equal(np.ascontiguousarray(x, dtype=float).reshape(-1))
-
-
-@njit(cache=True, nogil=True)
-def _all_equal(x):
-    """``(x == x[0]).all()``: False for NaN."""
-    for v in x:
-        if not v == x[0]:
-            return False
-    return True
 
 
 #: the rows of SIDE_VIEW_OUTPUTS that :func:`_assemble` writes, in its order
@@ -186,6 +172,44 @@ def _assemble(Tp, Ts, Kp, Ks, Cq, Bp, nMTs, l_v, k0, c0, rows, n_out):
     return A, B, C, D
 
 
+def _mass_terms(p: dict, b0, one=slice(None)):
+    """The terms of :func:`side_view` that depend only on the vehicle values of :data:`_MASS_KEYS` and ``b0``:
+    ``T_p, T_s`` (one row per design), and, from the rows ``one``, ``-M^-1``, ``-M^-1 T_s^T``, ``-M^-1 T_p^T k_p``
+    (on e_p), ``M^-1 T_p^T c_p`` (in B), ``T_s^T T_s`` and ``c_p T_p^T T_p``, with
+    ``M = diag(m_v, I_vy, m_b, I_by, m_b, I_by) + b0 T_s^T T_s`` (Eq. 3.39-3.53)."""
+    l_v, l_b = np.ascontiguousarray(p["l_v"], float), np.ascontiguousarray(p["l_b"], float)
+    Tp, Ts = _geometry(l_v, l_b)
+    Tp1, Ts1 = Tp[one], Ts[one]
+    M = np.zeros((Tp1.shape[0], 6, 6))
+    for i, key in enumerate(("m_v", "I_vy", "m_b", "I_by", "m_b", "I_by")):
+        M[:, i, i] = np.asarray(p[key])[one]
+    TsT, TpT = np.swapaxes(Ts1, 1, 2), np.swapaxes(Tp1, 1, 2)
+    TsTs = TsT @ Ts1
+    M = M + np.asarray(b0)[one, None, None] * TsTs
+    Minv = np.linalg.inv(M)
+    nMinv = -Minv
+    kp, cp = (np.asarray(p[k], float)[one, None, None] for k in ("k_p", "c_p"))
+    nMTp, nMTs = nMinv @ TpT, nMinv @ TsT    # -M^-1 T_p^T, -M^-1 T_s^T (the latter also in B)
+    return Tp, Ts, nMinv, nMTs, nMTp * kp, Minv @ TpT * cp, TsTs, cp * (TpT @ Tp1)
+
+
+_KEPT: dict = {}
+
+
+def _kept_mass_terms(p: dict, b0):
+    """:func:`_mass_terms` of a population whose designs share those values (from its first design), kept
+    per values and population size (a study's are the same every generation); only side_view reads them."""
+    first = [np.asarray(x, dtype=float).reshape(-1)[:1] for x in (b0, *(p[k] for k in _MASS_KEYS))]
+    key = (np.asarray(p["l_v"]).shape[0], np.concatenate(first).tobytes())    # bytes: 0.0 and -0.0 differ
+    terms = _KEPT.get(key)
+    if terms is None:
+        terms = _mass_terms(p, b0, slice(0, 1))
+        if len(_KEPT) >= 16:
+            _KEPT.clear()
+        _KEPT[key] = terms
+    return terms
+
+
 def side_view(p: dict, k0, c0, b0) -> SSBatch:
     """Mechanical side-view block (Eq. 3.39–3.53 in track-relative coordinates).
 
@@ -204,24 +228,11 @@ def side_view(p: dict, k0, c0, b0) -> SSBatch:
     bogie velocities, and ``Fk1, Fk2`` (= k0 z_D + c0 z_D').
     """
     P = np.asarray(p["m_v"]).shape[0]
-    l_v, l_b = np.ascontiguousarray(p["l_v"], float), np.ascontiguousarray(p["l_b"], float)
-    Tp, Ts = _geometry(l_v, l_b)
-    # the mass matrix and what follows from it once, where it is the same for every design
-    one = slice(0, 1) if P > 1 and all(_shared(x) for x in (b0, *(p[k] for k in _MASS_KEYS))) else slice(None)
-    Tp1, Ts1 = Tp[one], Ts[one]
-    M = np.zeros((Tp1.shape[0], 6, 6))
-    for i, key in enumerate(("m_v", "I_vy", "m_b", "I_by", "m_b", "I_by")):
-        M[:, i, i] = np.asarray(p[key])[one]
-    TsT, TpT = np.swapaxes(Ts1, 1, 2), np.swapaxes(Tp1, 1, 2)
-    TsTs = TsT @ Ts1
-    M = M + b0[one, None, None] * TsTs
-    Minv = np.linalg.inv(M)
-    nMinv = -Minv
-    kp, cp = (np.asarray(p[k], float)[one, None, None] for k in ("k_p", "c_p"))
-    nMTp, nMTs = nMinv @ TpT, nMinv @ TsT    # -M^-1 T_p^T, -M^-1 T_s^T (the latter also in B)
-    Kp = nMTp * kp                           # on e_p
+    l_v = np.ascontiguousarray(p["l_v"], float)
+    shared = P > 1 and all(is_shared(x) for x in (b0, *(p[k] for k in _MASS_KEYS)))
+    Tp, Ts, nMinv, nMTs, Kp, Bp, TsTs, CpTT = (_kept_mass_terms if shared else _mass_terms)(p, b0)
     Ks = nMTs * k0[:, None, None]            # on z_D
-    Cq = nMinv @ (cp * (TpT @ Tp1) + c0[:, None, None] * TsTs)
-    A, B, C, D = _assemble(Tp, Ts, Kp, Ks, Cq, Minv @ TpT * cp, nMTs, l_v, k0, c0, _ASSEMBLY_ROWS,
+    Cq = nMinv @ (CpTT + c0[:, None, None] * TsTs)
+    A, B, C, D = _assemble(Tp, Ts, Kp, Ks, Cq, Bp, nMTs, l_v, k0, c0, _ASSEMBLY_ROWS,
                            len(SIDE_VIEW_OUTPUTS))
     return SSBatch(A, B, C, D, MECH_STATES, ("vw1", "vw2", "vw3", "vw4", "F1", "F2"), SIDE_VIEW_OUTPUTS)

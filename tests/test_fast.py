@@ -647,3 +647,28 @@ def test_warm_up_runs_both_bases(monkeypatch):
     monkeypatch.setattr(fe, "_run", spy)
     assert warmup.warm_up() > 0
     assert seen == [True, False]
+
+
+@pytest.mark.parametrize("threads", [1, 2, 3])
+@pytest.mark.parametrize("count", [0, 1, 2, 3, 7, 100, 101])
+def test_parallel_spans_cover_every_design_once(count, threads):
+    """The guided spans of :func:`railopt.fast.evaluator._parallel` tile ``range(count)``: each design in
+    exactly one span, every span but the last of at least ``chunk`` designs, and none longer than a
+    thread's share of what was left when it was taken."""
+    import threading
+    spans, lock = [], threading.Lock()
+
+    def kernel(tag, lo, hi):
+        assert tag == "x"
+        with lock:
+            spans.append((lo, hi))
+    fe._parallel(kernel, ("x",), count, threads, chunk=2)
+    spans.sort()
+    covered = np.zeros(count, dtype=int)
+    for lo, hi in spans:
+        covered[lo:hi] += 1
+    assert (covered == 1).all()
+    if threads > 1 and count > 2:
+        assert all(hi - lo >= 2 for lo, hi in spans[:-1])
+        assert all(hi - lo <= max(2, -(-(count - lo) // threads)) for lo, hi in spans)
+        assert len(spans) > 1

@@ -91,6 +91,28 @@ def test_population_connect_equals_the_dense_formulas_design_by_design():
     assert np.isnan(ours.A[5]).any() and np.isfinite(ours.A[np.arange(P) != 5]).all()
 
 
+def test_population_connect_writes_every_structural_zero():
+    """The tape writes the closed loop's matrices whole (they are not zeroed before it): on memory just freed
+    from arrays of NaN of the same sizes, each entry outside the non-zero pattern is +0.0 in every design,
+    and the entries are those of a second connect on fresh memory."""
+    rng = np.random.default_rng(4)
+    P = 70
+    g1 = SSBatch(*(rng.normal(size=(P,) + s) for s in ((3, 3), (3, 2), (2, 3), (2, 2))), ("a0", "a1", "a2"),
+                 ("u1", "e"), ("y1", "y2"))
+    g2 = SSBatch(*(np.zeros((P,) + s) for s in ((2, 2), (2, 1), (1, 2), (1, 1))), ("b0", "b1"), ("v",), ("z",))
+    g2.A[:, 0, 0], g2.B[:, 1, 0], g2.C[:, 0, 1] = -2.0, 1.0, 1.0    # A, B, C of the closed loop: zero blocks
+    conn, inputs, outs = {"v": {"y1": 0.5}, "e": {"z": -0.3}}, {"r": {"u1": 1.0}}, ["y1", "z"]
+    first = connect([g1, g2], conn, inputs, outs)
+    for n in (first.A[0].size, first.B[0].size, first.C[0].size, first.D[0].size):
+        junk = np.full((P, n), np.nan)
+        del junk
+    ours = connect([g1, g2], conn, inputs, outs)
+    for X, Y in zip((ours.A, ours.B, ours.C, ours.D), (first.A, first.B, first.C, first.D)):
+        np.testing.assert_array_equal(X.view(np.int64), Y.view(np.int64))
+    zero = ~(ours.A != 0).any(axis=0)
+    assert zero.any() and (ours.A[:, zero].view(np.int64) == 0).all()
+
+
 @pytest.mark.parametrize("M", [np.array([[[0.0, -0.0, 1.0], [np.nan, 0.0, 0.0]], [[0.0, 0.0, 0.0], [0.0, 0.0, -2.0]]]),
                                np.zeros((3, 2, 2)), np.ones((1, 1, 4)), np.zeros((2, 0, 3)),
                                np.random.default_rng(5).standard_normal((4, 6, 6))[:, ::2, 1:]])

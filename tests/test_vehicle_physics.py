@@ -332,6 +332,29 @@ def test_side_view_of_a_population_is_that_of_each_design_alone(shared):
             np.testing.assert_array_equal(X[d].view(np.int64), Y[0].view(np.int64))
 
 
+def test_side_view_keeps_the_mass_terms_of_the_vehicle_asked_for():
+    """The mass-matrix terms kept for a population that shares its vehicle are keyed on every value they
+    depend on and on the population size: after the reference vehicle, a population with one of those
+    values 10 % larger (or another size) gets its own side view, bit for bit that of one design alone."""
+    from railopt.vehicle import _MASS_KEYS, side_view
+    rng = np.random.default_rng(3)
+    p, k0, c0 = _vehicle_population(rng, 6)
+    b0 = np.full(6, 250.0)
+    for key in ("none",) + _MASS_KEYS + ("b0", "size"):
+        q, b, P = dict(p), b0, 4 if key == "size" else 6
+        if key in p:
+            q[key] = p[key] * 1.1
+        elif key == "b0":
+            b = b0 * 1.1
+        q = {k: v[:P] for k, v in q.items()}
+        side_view(p, k0, c0, b0)                            # the reference vehicle's terms kept
+        whole = side_view(q, k0[:P], c0[:P], b[:P])
+        alone = side_view({k: v[-1:] for k, v in q.items()}, k0[P - 1:P], c0[P - 1:P], b[P - 1:P])
+        for X, Y in zip((whole.A, whole.B, whole.C, whole.D), (alone.A, alone.B, alone.C, alone.D)):
+            assert X.shape[0] == P
+            np.testing.assert_array_equal(X[-1].view(np.int64), Y[0].view(np.int64), err_msg=key)
+
+
 @pytest.mark.parametrize("shared", [True, False])
 def test_side_view_outputs_are_the_numpy_rows_of_its_state_equations(shared):
     """The compiled assembly against NumPy on whole arrays: the geometry blocks and -I_4 of A and B by hand,

@@ -117,8 +117,10 @@ def _parallel(kernel, args, count: int, threads: int, chunk: int = 1):
     """Run ``kernel(*args, lo, hi)`` over ``range(count)`` on ``threads`` threads (the caller's and
     ``threads - 1`` workers), each taking the next span as it finishes one.
 
-    Guided spans: half of a thread's share of what is left, at least ``chunk`` designs, so that the
-    threads finish within about ``chunk`` designs of each other with few spans.
+    Guided spans: a thread's share of what is left, at least ``chunk`` designs, so that the threads
+    finish within about ``chunk`` designs of each other with few spans (each span's calls cost the
+    threads a hand-over of the GIL; half of a share, twelve spans a population of 100 instead of
+    seven, was 1.5-1.7 % slower a call, alternating in one process).
     """
     if threads <= 1 or count <= chunk:
         kernel(*args, 0, count)
@@ -130,7 +132,7 @@ def _parallel(kernel, args, count: int, threads: int, chunk: int = 1):
         while True:
             with lock:
                 lo = state[0]
-                hi = min(count, lo + max(chunk, -(-(count - lo) // (2 * threads))))
+                hi = min(count, lo + max(chunk, -(-(count - lo) // threads)))
                 state[0] = hi
             if lo >= count:
                 return
