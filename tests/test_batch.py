@@ -96,3 +96,21 @@ def test_population_must_share_the_geometry():
     v["l_v"] = np.array([9.5, 9.0])
     with pytest.raises(ValueError, match="same for a whole population"):
         evaluate(v, Config())
+
+
+def test_values_broadcast_for_a_build_carry_the_size_any_mapping_gives():
+    """``as_arrays`` returns values that carry their population size (read by every block of a build): the
+    size ``population_size`` finds in the same values as a plain mapping, also with a 2-D value, and the
+    values themselves unchanged through a copy and a pickle."""
+    import copy
+    import pickle
+
+    from railopt import SizedValues, population_size
+    from railopt.system import as_arrays
+    for values, P in (({"a": 1.0, "b": np.arange(3.0)}, None), ({"a": np.ones(4), "t": np.zeros((4, 3))}, 4),
+                      ({"a": 2.5}, None)):
+        v = as_arrays(values, P)
+        assert type(v) is SizedValues and population_size(v) == population_size(dict(v)) == v.size
+        for w in (copy.copy(v), copy.deepcopy(v), pickle.loads(pickle.dumps(v))):
+            assert w.size == v.size and w.keys() == v.keys()
+            assert all(np.array_equal(w[k], v[k]) for k in v)
