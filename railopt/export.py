@@ -36,10 +36,10 @@ import yaml
 from . import results as rs
 from .optimize import criteria as _criteria
 from .controllers import ACTUATORS, LQG_MEASUREMENTS, STRATEGIES, lqg_design
-from .linear import SSBatch, static_gain
+from .linear import SSBatch
 from .networks import admittance_poly, parse_network
 from .study import Study, StudyError, parse_study
-from .system import build, build_plant, secondary_network
+from .system import IDEAL_ACTUATOR, build, build_plant, secondary_network
 from .vehicle import AIRSPRINGS
 
 __all__ = ["ExportError", "Design", "load_design", "design_record", "write_design", "pick_row",
@@ -230,7 +230,7 @@ def design_record(design: Design) -> dict:
     aspec = ACTUATORS[cfg.actuator]
     act = aspec.build(values, plant, cfg.track) if aspec.build else None
     if act is None:
-        act = static_gain(np.eye(2)[None], ("Fc_in1", "Fc_in2"), ("Fa1", "Fa2"))
+        act = IDEAL_ACTUATOR
     cl = build(values, cfg)
     stable = bool(np.all(np.linalg.eigvals(cl.sys.A[0]).real < 0))
     controller = None

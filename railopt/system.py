@@ -22,7 +22,7 @@ from .networks import LAYOUTS, Parallel, decompose, parse_network
 from .track import Track
 from .vehicle import AIRSPRINGS, side_view
 
-__all__ = ["Config", "ClosedLoop", "build", "build_plant", "secondary_network"]
+__all__ = ["Config", "ClosedLoop", "build", "build_plant", "secondary_network", "IDEAL_ACTUATOR"]
 
 
 @dataclass(frozen=True)
@@ -100,11 +100,11 @@ def _is_arrays(values: Mapping[str, np.ndarray]) -> bool:
     return True
 
 
-#: blocks of one design for all, made once and shared by every build (connect applies a block of one
-#: design to every design and only reads its matrices): the passive force less the inerter term,
-#: Fs_i = Fk_i + F_net,i, and the ideal actuator, Fa_i = Fc_i
+#: blocks of one design for all, made once and shared by every build and the export (connect applies a
+#: block of one design to every design; nothing writes their matrices): the passive force less the
+#: inerter term, Fs_i = Fk_i + F_net,i, and the ideal actuator, Fa_i = Fc_i
 _PASSIVE_FORCE = static_gain(np.eye(2, 4) + np.eye(2, 4, 2), ("sFk1", "sFk2", "sFn1", "sFn2"), ("Fs1", "Fs2"))
-_IDEAL_ACTUATOR = static_gain(np.eye(2), ("Fc_in1", "Fc_in2"), ("Fa1", "Fa2"))
+IDEAL_ACTUATOR = static_gain(np.eye(2), ("Fc_in1", "Fc_in2"), ("Fa1", "Fa2"))
 
 
 def _plant_wiring(values: Mapping[str, np.ndarray], config: Config):
@@ -200,7 +200,7 @@ def build(values: Mapping[str, np.ndarray], config: Config, ctrl: SSBatch | None
     act_spec = ACTUATORS[config.actuator]
     act = act_spec.build(values, plant, config.track) if act_spec.build else None
     if act is None:
-        act = _IDEAL_ACTUATOR
+        act = IDEAL_ACTUATOR
     conn = _loop_wiring(ctrl, act, tuple(open_inputs))
     inputs = [f"vw{j}" for j in range(1, 5)] + list(open_inputs)
     if nested:

@@ -314,7 +314,6 @@ def _run(A, B, Cs, Cg, basis: Basis, track: Track, tau, dt, acc, ksteps, integra
         acc_h, change, k_quiet = _half_inputs(basis, acc)
         gradient = (*zoh, acc_h, change, me, *decay, a, RECORD_TOL, dt, k_quiet, STOP_EARLY, ok, peaks, steps, modal)
 
-
     def span(lo, hi):
         kernels.zero_designs(flat, offsets, per_design, lo, hi)
         kernels.phase_stochastic(*stochastic, lo, hi)
