@@ -21,9 +21,20 @@ def one_blas_thread():
     same machine and seed.  :func:`railopt.optimize.runner.run_study` runs
     inside this context, so a study gives the command line's answer from any
     session; outside it the session's own setting is untouched.
+
+    The scan of the loaded libraries (about 2 ms) is made once and again only
+    after a module was imported since (a BLAS arrives with the module that
+    links it).
     """
-    from threadpoolctl import threadpool_limits
-    return threadpool_limits(limits=1, user_api="blas")
+    import sys
+    from threadpoolctl import ThreadpoolController
+    if _BLAS_SCAN[0] is None or _BLAS_SCAN[1] != len(sys.modules):
+        _BLAS_SCAN[:] = [ThreadpoolController(), len(sys.modules)]
+    return _BLAS_SCAN[0].limit(limits=1, user_api="blas")
+
+
+#: the threadpoolctl controller :func:`one_blas_thread` limits and the number of modules loaded when it was made
+_BLAS_SCAN: list = [None, -1]
 
 
 def env_off(name: str) -> bool:

@@ -99,6 +99,38 @@ def test_columns_read_at_once_give_the_same_matrices_as_the_table():
         pb.table_columns(table, ["J4_W"])
 
 
+def test_index_table_read_from_its_blocks_is_the_conversion_bit_for_bit():
+    """table_matrix copies the columns from pandas' blocks where it can: the same values and layout as
+    ``to_numpy(dtype=float)``, also after the table was edited in place, a column replaced or two tables
+    joined; a column pandas keeps otherwise (a nullable or integer dtype) is read by the conversion."""
+    from railopt.analysis.indices import indices_from_stats
+    rng = np.random.default_rng(3)
+    P = 9
+    Y = rng.random((P, 17, 17))
+    Y = Y @ Y.transpose(0, 2, 1)
+    ok = rng.random(P) > 0.3
+    table = indices_from_stats(Y, rng.random((P, 6)), rng.random(P), ok)
+    cols = ["stable", "J2_cm", "J1sup_pct_g", "J3_kN", "J4_W"]
+
+    def same(t, fast=True):
+        where = [t.columns.get_loc(c) for c in cols]
+        assert (pb._block_rows(t, where) is not None) == fast
+        got, ref = pb.table_matrix(t, cols), t.to_numpy(dtype=float)[:, where]
+        assert got.strides == ref.strides and np.array_equal(got, ref, equal_nan=True)
+        return got
+
+    assert np.array_equal(same(table)[:, 0], ok.astype(float))
+    edited = table.copy()
+    edited.loc[1, "J2_cm"] = 7.0
+    edited["J3_kN"] = np.arange(P, dtype=float)
+    got = same(edited)
+    assert got[1, 1] == 7.0 and np.array_equal(got[:, 3], np.arange(P))
+    same(pd.concat([table, edited], ignore_index=True))
+    for dtype in ("Float64", "int64"):
+        other = table.assign(J4_W=np.arange(P)).astype({"J4_W": dtype})
+        same(other, fast=False)
+
+
 def test_penalty_excludes_designs_worse_than_the_passive_optimum(tmp_path):
     # threshold below most of the space: every design on the front must respect it
     st = with_overrides(load_study(DATA / "active_small.yaml", ["reference.passive_J1sup=2.6"]), output=str(tmp_path),
@@ -281,6 +313,25 @@ def test_history_hypervolume_is_pymoo_hv():
         want = HV(ref_point=np.ones(m))(inside) if len(inside) else 0.0
         assert hypervolume(F, ref, cols) == want
     assert np.isnan(hypervolume(np.zeros((0, 2)), {"a": 1, "b": 1}, ["a", "b"]))
+
+
+def test_history_hypervolume_is_that_of_each_generation(tmp_path, monkeypatch):
+    """The hypervolumes the history gets after the run are those of each generation's feasible objectives,
+    taken from the algorithm as each generation ends (not the last one's, nor shifted by one)."""
+    from railopt.optimize import runner
+    live, notify = [], runner.Recorder.notify
+
+    def watched(self, algorithm):
+        a = runner.algorithm_arrays(algorithm)
+        live.append(runner.hypervolume(a["F"][a["CV"][:, 0] <= 0], self.meta["hv_ref"], self.problem.columns))
+        return notify(self, algorithm)
+
+    monkeypatch.setattr(runner.Recorder, "notify", watched)
+    st = small_active(tmp_path, gens=6)
+    run_study(st, progress=False)
+    hist = pd.read_csv(Path(st.output) / "history.csv")
+    assert len(live) == 6 and len(set(live)) > 1 and all(np.isfinite(live))
+    assert np.allclose(hist["hypervolume"], live, rtol=1e-11, atol=0)
 
 
 def test_violations_are_the_bound_formulas_bit_for_bit():

@@ -107,6 +107,34 @@ def test_same_result_files_when_scipy_was_imported_before_railopt(tmp_path):
         assert (first / name).read_bytes() == (plain / name).read_bytes(), name
 
 
+def test_one_blas_thread_limits_every_blas_and_scans_again_after_an_import():
+    """Inside ``one_blas_thread`` every loaded BLAS runs on one thread, and the session's setting comes back
+    after it; the library scan is reused until a module is imported (the way a new BLAS arrives)."""
+    import types
+    from threadpoolctl import threadpool_info, threadpool_limits
+    import railopt
+    blas = lambda: [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+    with threadpool_limits(limits=2, user_api="blas"):
+        assert blas() and set(blas()) == {2}
+        with railopt.one_blas_thread():
+            assert set(blas()) == {1}
+        assert set(blas()) == {2}
+    for _ in range(2):
+        with railopt.one_blas_thread():
+            pass
+    scan = railopt._BLAS_SCAN[0]
+    with railopt.one_blas_thread():
+        pass
+    assert railopt._BLAS_SCAN[0] is scan
+    sys.modules["_railopt_test_new_module"] = types.ModuleType("_railopt_test_new_module")
+    try:
+        with railopt.one_blas_thread():
+            assert set(blas()) == {1}
+        assert railopt._BLAS_SCAN[0] is not scan
+    finally:
+        del sys.modules["_railopt_test_new_module"]
+
+
 @pytest.mark.parametrize("kill", ["staged", "0", "1", "2", "3", "4"])
 def test_kill_during_the_final_writes_leaves_the_old_or_the_new_run(tmp_path, kill):
     out = tmp_path / "c"

@@ -387,14 +387,16 @@ class ColumnNSGA2(LazyColumns, NSGA2):
     #: the mating rounds made so far (more than one a generation where duplicates were refilled)
     mating_rounds = 0
 
-    def population_arrays(self) -> dict | None:
+    def population_arrays(self, copy: bool = True) -> dict | None:
         """What ``railopt.optimize.runner.population_arrays`` reads from ``pop``, from the columns
-        (``None`` where the individuals are the current state)."""
+        (``None`` where the individuals are the current state); ``copy`` False: the columns themselves,
+        for a reader that keeps none of them."""
         c = self._lazy
         if c is None:
             return None
-        return {"X": c["X"].copy(), "F": c["F"].copy(), "G": c["G"].copy(), "CV": c["CV"].copy(),
-                **{f"data_{k}": c[k].copy() for k in self._DATA}}
+        take = (lambda a: a.copy()) if copy else (lambda a: a)
+        return {"X": take(c["X"]), "F": take(c["F"]), "G": take(c["G"]), "CV": take(c["CV"]),
+                **{f"data_{k}": take(c[k]) for k in self._DATA}}
 
     # -- infill: pymoo's InfillCriterion.do + Mating._do + TournamentSelection + Crossover.do + Mutation.do
     def _round_parameters(self) -> tuple | None:

@@ -88,14 +88,37 @@ def bounds_of(study: Study, penalty_J1sup: float | None = None) -> list[Bound]:
 
 def table_matrix(table: pd.DataFrame, columns: Sequence[str]) -> np.ndarray:
     """The named columns of an index table as one float matrix (P x len(columns); ``stable`` as 1.0 /
-    0.0), read in one conversion of the table (pandas takes about 30 us per column read)."""
+    0.0): copied from the table's NumPy blocks (:func:`_block_rows`), else read in one conversion of the
+    table (pandas takes about 30 us per column read)."""
     where = [table.columns.get_loc(c) for c in columns]
+    rows = _block_rows(table, where)
+    if rows is not None:
+        return rows.T
     try:
         values = table.to_numpy(dtype=float)
     except (TypeError, ValueError):             # a non-numeric column: one column at a time
         return np.column_stack([table[c].to_numpy(dtype=float) for c in columns]) if columns \
             else np.zeros((len(table), 0))
     return values[:, where]
+
+
+def _block_rows(table: pd.DataFrame, where: Sequence[int]) -> np.ndarray | None:
+    """The columns at positions ``where`` as the rows of a float array (len(where) x P), copied from the
+    2-d NumPy blocks pandas holds them in (``blknos``/``blklocs`` of its block manager): the values
+    ``to_numpy(dtype=float)`` gives, in the same layout once transposed, at a third of its cost on a
+    fresh table; ``None`` where a column is not a float or bool NumPy block or the internals differ."""
+    try:
+        mgr = table._mgr
+        blocks, blknos, blklocs = mgr.blocks, mgr.blknos, mgr.blklocs
+        out = np.empty((len(where), len(table)))
+        for j, w in enumerate(where):
+            v = blocks[blknos[w]].values
+            if not (isinstance(v, np.ndarray) and v.ndim == 2 and v.dtype.kind in "fb"):
+                return None
+            out[j] = v[blklocs[w]]
+    except (AttributeError, IndexError, TypeError, ValueError):
+        return None
+    return out
 
 
 def table_columns(table: pd.DataFrame, columns: Sequence[str]) -> dict[str, np.ndarray]:

@@ -138,12 +138,13 @@ def population_arrays(pop: Population) -> dict[str, np.ndarray]:
     return out
 
 
-def algorithm_arrays(algorithm) -> dict[str, np.ndarray]:
+def algorithm_arrays(algorithm, copy: bool = True) -> dict[str, np.ndarray]:
     """:func:`population_arrays` of ``algorithm.pop``, or the same arrays from the algorithm's own
     columns where it keeps them (:meth:`railopt.optimize.nsga2.ColumnNSGA2.population_arrays`), so
-    that no individuals are built for the history row and the checkpoint."""
+    that no individuals are built for the history row and the checkpoint; ``copy`` False: the columns
+    themselves where the algorithm keeps them, for a reader that keeps none of them."""
     own = getattr(algorithm, "population_arrays", None)
-    arrays = own() if own is not None else None
+    arrays = own(copy) if own is not None else None
     return population_arrays(algorithm.pop) if arrays is None else arrays
 
 
@@ -238,6 +239,8 @@ class Recorder(Callback):
         super().__init__()
         self.study, self.problem, self.folder, self.meta = study, problem, folder, meta
         self.history: list[dict] = []
+        #: the history rows whose hypervolume :meth:`rows` computes, with the feasible objectives it is of
+        self._hv_due: list[tuple[dict, np.ndarray]] = []
         self.replay = replay
         #: the generations served from the journal, and the elapsed time recorded after the last of them
         self.replayed = min(len(replay.generations), study.optimizer.gens) if replay is not None else 0
@@ -263,7 +266,7 @@ class Recorder(Callback):
 
     def notify(self, algorithm):
         g = int(algorithm.n_iter)
-        arrays = algorithm_arrays(algorithm)
+        arrays = algorithm_arrays(algorithm, copy=False)     # read here; what is kept (F of the feasible) is a copy
         feas = arrays["CV"][:, 0] <= 0
         replayed = g <= self.replayed
         if replayed:
@@ -281,7 +284,8 @@ class Recorder(Callback):
         row["front_size"] = front_size(algorithm, arrays, feas)
         for j, col in enumerate(self.problem.columns):
             row[f"min_{col}"] = float(F[:, j].min()) if len(F) else float("nan")
-        row["hypervolume"] = hypervolume(F, self.meta.get("hv_ref"), self.problem.columns)
+        row["hypervolume"] = None                   # computed by rows(), after the run
+        self._hv_due.append((row, F))
         self.history.append(row)
         if replayed:
             return
@@ -296,6 +300,15 @@ class Recorder(Callback):
         if self.stop_after is not None and g >= self.stop_after and g < self.study.optimizer.gens:
             self.flush()
             raise Interrupted(g)
+
+    def rows(self) -> list[dict]:
+        """The history rows with their hypervolumes, computed here for the generations since the last call
+        (one loop after the run instead of one call a generation between two evaluations; the same values)."""
+        ref = self.meta.get("hv_ref")
+        for row, F in self._hv_due:
+            row["hypervolume"] = hypervolume(F, ref, self.problem.columns)
+        self._hv_due = []
+        return self.history
 
     def _verify(self, arrays: dict[str, np.ndarray]) -> None:
         """The population the replay reached, re-evaluated: its recorded objectives and constraints must be
@@ -406,10 +419,11 @@ class Recorder(Callback):
 
 # ----------------------------------------------------------------------------- front
 
-def front_table(study: Study, problem: StudyProblem, pop: Population) -> pd.DataFrame:
-    """Non-dominated feasible designs of ``pop``: parameter columns with units, then every index."""
-    X, F, CV = pop.get("X", "F", "CV")
-    feas = np.asarray(CV, float).reshape(len(pop), -1)[:, 0] <= 0
+def front_table(study: Study, problem: StudyProblem, arrays: dict[str, np.ndarray]) -> pd.DataFrame:
+    """Non-dominated feasible designs of a population (its :func:`algorithm_arrays`): parameter columns
+    with units, then every index."""
+    X, F, CV = arrays["X"], arrays["F"], arrays["CV"]
+    feas = np.asarray(CV, float).reshape(len(X), -1)[:, 0] <= 0
     params = [f.column for f in study.free]
     if not feas.any():
         return pd.DataFrame(columns=params + study.objective_columns)
@@ -750,8 +764,9 @@ def run_study(study: Study, *, resume: bool = False, force: bool = False, progre
         if recorder.progress:
             recorder.progress.close()
         opt_time = recorder.elapsed()
+        history = recorder.rows()
         n_eval = int(algorithm.evaluator.n_eval)
-        front = front_table(study, problem, algorithm.pop)
+        front = front_table(study, problem, algorithm_arrays(algorithm))
         t_post = time.perf_counter()
         criteria, cinfo = criteria_table(study, front, s0, root, penalty.value, log=log)
         front, mapping, refined_rows = merge_front(study, front, criteria)
@@ -765,8 +780,7 @@ def run_study(study: Study, *, resume: bool = False, force: bool = False, progre
             "study": study.name, "file": study.path, "kind": study.kind,
             "layout": study.config.layout, "strategy": study.config.strategy, "actuator": study.config.actuator,
             "versions": _versions(), "seed": study.seed, "algorithm": study.optimizer.algorithm,
-            "pop": study.optimizer.pop, "generations": int(recorder.history[-1]["generation"]) if recorder.history
-            else 0, "evaluations": n_eval,
+            "pop": study.optimizer.pop, "generations": int(history[-1]["generation"]) if history else 0, "evaluations": n_eval,
             "wall_time_s": None, "optimisation_time_s": round(opt_time, 3),
             "evaluations_per_s": round(n_eval / opt_time, 2) if opt_time > 0 else None,
             "evaluation_failures": problem.failures, "first_failure": problem.failure_message or None,
@@ -778,7 +792,7 @@ def run_study(study: Study, *, resume: bool = False, force: bool = False, progre
             "s0": {study.comfort_column: s0.value, "source": s0.source, "study_hash": s0.study_hash},
             "fs0": cinfo["fs0"]["source"], "fs0_study_hash": cinfo["fs0"]["study_hash"],
             "hypervolume": {"reference_point": hv_ref,
-                            "final": recorder.history[-1].get("hypervolume") if recorder.history else None},
+                            "final": history[-1].get("hypervolume") if history else None},
             "refinement": {"budget": dict(study.optimizer.refine), "criteria": cinfo["refinement"],
                            "time_s": round(time.perf_counter() - t_post, 3),
                            "front_rows_added": [r + crit.ROW_OFFSET for r in refined_rows]},
@@ -790,7 +804,7 @@ def run_study(study: Study, *, resume: bool = False, force: bool = False, progre
         # wall time: this call (references, optimisation, front, criteria) plus the earlier sessions of a resumed run
         info["wall_time_s"] = round(time.perf_counter() - t_start + elapsed0, 3)
         files = {"front.csv": rs.csv_bytes(front), "criteria.csv": rs.csv_bytes(criteria),
-                 "history.csv": rs.csv_bytes(pd.DataFrame(recorder.history)),
+                 "history.csv": rs.csv_bytes(pd.DataFrame(history)),
                  "study.resolved.yaml": rs.yaml_bytes(study.resolved)}
         try:
             info = folder.commit(files, info)
