@@ -102,7 +102,7 @@ def test_every_generation_equals_pymoo_nsga2(seed, constrained):
         infeasible_only += not feas.any()
         mixed += feas.any() and not feas.all()
     assert n_gen == 25 and len(sizes) > 2
-    assert on_columns == n_gen - 1, "the generations after the first did not run on the columns"
+    assert on_columns == n_gen, "not every generation, the first included, ran on the columns"
     assert new.mating_rounds > n_gen - 1, "no duplicate was ever refilled: the test does not reach that branch"
     assert Counting.compiled == n_gen - 1
     assert Counting.survivals >= n_gen - infeasible_only
@@ -123,6 +123,49 @@ def test_every_generation_equals_pymoo_nsga2_with_numpy_draws(seed, monkeypatch)
             assert np.array_equal(ref.pop.get(key), new.pop.get(key)), key
         assert ref.random_state.bit_generator.state == new.random_state.bit_generator.state
     assert len(called) >= 11
+
+
+class Narrow(Problem):
+    """Two variables in boxes about as wide as pymoo's duplicate ``epsilon`` (1e-16) or narrower: many
+    initial designs are duplicates of an earlier one, not all."""
+
+    def __init__(self):
+        super().__init__(n_var=2, n_obj=2, n_ieq_constr=1, xl=np.zeros(2), xu=np.array([1e-20, 2e-15]))
+
+    def _evaluate(self, X, out, *args, **kwargs):
+        y = X[:, 1] * 1e15
+        out["F"] = np.column_stack([y, 2.0 - y])
+        out["G"] = (y - 1.5)[:, None]
+
+
+@pytest.mark.parametrize("sampling", ["default", "array"])
+def test_first_generation_on_the_columns_equals_pymoo(sampling, monkeypatch):
+    """The first generation made on the columns (pymoo's float sampling drawn as pymoo draws it, the
+    duplicates dropped as ``Initialization.do`` drops them, then evaluated and ranked) equals pymoo's,
+    here where the sample is mostly duplicates; a sampling of another kind (an array of designs) goes
+    through pymoo's initialisation and gives the same too."""
+    rng = np.random.default_rng(4)
+    kw = {} if sampling == "default" else {"sampling": np.column_stack([np.zeros(30), np.round(rng.random(30), 1) * 2e-15])}
+    drawn = []
+    monkeypatch.setattr(ColumnNSGA2, "_sampled", lambda self, f=ColumnNSGA2._sampled: drawn.append(f(self)) or drawn[-1])
+    algs = [cls(pop_size=30, eliminate_duplicates=True, **kw) for cls in (NSGA2, ColumnNSGA2)]
+    for a in algs:
+        a.setup(Narrow(), termination=("n_gen", 3), seed=11, verbose=False)
+    ref, new = algs
+    with fast_population_access():
+        ref.next()
+        new.next()
+        arrays = new.population_arrays()
+        assert (arrays is not None) == (sampling == "default") == (len(drawn) == 1)
+        assert 2 < len(ref.pop) < 20, "the sample was not mostly duplicates"
+        for key in ("X", "F", "CV", "G"):
+            assert np.array_equal(ref.pop.get(key), new.pop.get(key)), key
+        for key in ("rank", "crowding", "n_gen", "n_iter"):
+            assert np.array_equal(_data(ref.pop, key), _data(new.pop, key), equal_nan=True), key
+        assert ref.evaluator.n_eval == new.evaluator.n_eval == len(ref.pop)
+        assert ref.random_state.bit_generator.state == new.random_state.bit_generator.state
+        assert ref.n_iter == new.n_iter == 2 and new.is_initialized
+        assert np.array_equal(ref.opt.get("X"), new.opt.get("X"))
 
 
 def _state(rng) -> str:

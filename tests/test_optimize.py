@@ -99,6 +99,37 @@ def test_columns_read_at_once_give_the_same_matrices_as_the_table():
         pb.table_columns(table, ["J4_W"])
 
 
+def test_problem_outputs_are_the_plain_matrices_bit_for_bit():
+    """``StudyProblem.outputs`` (one compiled call) gives the ``F`` and ``G`` of :func:`feasible_rows`,
+    :func:`objective_matrix` and :func:`constraint_matrix` on the columns it needs, bit for bit: on an
+    evaluated population with unstable rows, and with a NaN and an infinity put in a needed column, a
+    bound met exactly and a NaN in a column it does not read (which must not make a design infeasible)."""
+    from railopt.analysis.indices import indices_from_stats
+    st = load_study(DATA / "active_small.yaml", sets=["constraints.J2_cm.max=4.0", "constraints.J3_kN.min=0.5",
+                                                       "constraints.J3_kN.max=9.0"])
+    rng = np.random.default_rng(12)
+    P = 40
+    Y = rng.random((P, 17, 17))
+    table = indices_from_stats(Y @ Y.transpose(0, 2, 1), rng.random((P, 6)), np.full(P, 1.0e5),
+                               rng.random(P) > 0.2)
+    table.loc[3, "J2_cm"] = np.nan
+    table.loc[4, "J3_kN"] = np.inf
+    table.loc[5, "J2_cm"] = 4.0
+    table.loc[6, "J4_W"] = np.nan
+    for penalty in (None, 3.0):
+        prob = pb.StudyProblem(st, penalty_J1sup=penalty)
+        assert len(prob.limits) == 3 + (penalty is not None) and "J4_W" not in prob.needed_columns
+        out = prob.outputs(table)
+        ok = pb.feasible_rows(table, prob.needed_columns)
+        assert not ok[[3, 4]].any() and ok[[5, 6]].all() and (~ok).sum() > 5
+        F = pb.objective_matrix(table, prob.columns, ok)
+        G = pb.constraint_matrix(table, prob.limits, ok, penalty_last=penalty is not None)
+        assert out["F"].shape == F.shape and out["G"].shape == G.shape
+        assert out["F"].tobytes() == np.ascontiguousarray(F).tobytes()
+        assert out["G"].tobytes() == np.ascontiguousarray(G).tobytes()
+        assert (G[:, 1:] > 0).any() and (G[ok, 1:] <= 0).any()
+
+
 def test_index_table_read_from_its_blocks_is_the_conversion_bit_for_bit():
     """table_matrix copies the columns from pandas' blocks where it can: the same values and layout as
     ``to_numpy(dtype=float)``, also after the table was edited in place, a column replaced or two tables

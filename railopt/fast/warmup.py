@@ -35,8 +35,9 @@ def warm_up() -> float:
     for decouple in (True, False):                  # bounce/pitch basis and identity basis
         fast_stats(cl.sys, study.config.track, tau, outputs, ["zD1", "Fc1"], decouple=decouple, threads=1)
     indices_from_stats(np.zeros((2, 17, 17)), np.zeros((2, 6)), values["c_p"], np.ones(2, dtype=bool))
-    from .bounds import bound_violations
+    from .bounds import bound_violations, index_outputs
     bound_violations(np.zeros((2, 1)), np.ones(1), np.ones(1), np.ones(1), np.ones(2, dtype=bool))
+    index_outputs(np.ones((3, 2)), np.array([1]), np.array([2]), np.ones(1), np.ones(1), np.ones(1), 1e9)
     _genetic_kernels()
     return time.perf_counter() - t0
 

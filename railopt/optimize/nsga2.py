@@ -28,7 +28,8 @@ match NumPy's (:func:`railopt.fast.genetic.draws_match`) or a parameter is not
 a scalar, the round is pymoo's operators with NumPy's draws.  A seeded run gives the same designs, bit for
 bit, as pymoo's class (``tests/test_nsga2.py`` steps both in lockstep on
 constrained problems, with ties, duplicates and infeasible generations).
-Once initialised, :meth:`ColumnNSGA2.next` builds no ``Individual`` at all;
+From the first generation on (its designs drawn as pymoo's float sampling draws them, their duplicates
+dropped as its initialisation drops them), :meth:`ColumnNSGA2.next` builds no ``Individual`` at all;
 ``pop`` and ``opt`` become pymoo ``Population`` objects, with what pymoo
 would have set on each individual, only when they are read, and the
 history row reads :meth:`ColumnNSGA2.population_arrays`.
@@ -54,6 +55,7 @@ from pymoo.core.repair import NoRepair
 from pymoo.core.variable import Variable, get
 from pymoo.operators.crossover.sbx import SBX
 from pymoo.operators.mutation.pm import PM
+from pymoo.operators.sampling.rnd import FloatRandomSampling
 from pymoo.operators.selection.tournament import TournamentSelection
 from pymoo.operators.survival.rank_and_crowding import RankAndCrowding
 from pymoo.operators.survival.rank_and_crowding.metrics import FunctionalDiversity, calc_crowding_distance
@@ -330,10 +332,14 @@ class LazyColumns(ColumnState):
 
     def _on_columns(self) -> bool:
         """Whether :meth:`next` may run on the columns: initialised, and nothing that reads the
-        individuals of every generation (history, archive, an evaluator callback or other values)."""
+        individuals of every generation (:meth:`_plain_generation`)."""
+        return self.is_initialized and self._plain_generation()
+
+    def _plain_generation(self) -> bool:
+        """Nothing reads the individuals of every generation: no history, archive, evaluator callback or
+        values other than ``F``, ``G``, ``H``."""
         ev = self.evaluator
-        return (self.is_initialized and not self.save_history and self.archive is None
-                and type(ev) is Evaluator and ev.callback is None
+        return (not self.save_history and self.archive is None and type(ev) is Evaluator and ev.callback is None
                 and list(ev.evaluate_values_of) == ["F", "G", "H"])
 
     def _evaluated(self, X: np.ndarray) -> dict:
@@ -599,8 +605,42 @@ class ColumnNSGA2(LazyColumns, NSGA2):
         self._opt_at = np.flatnonzero(c["rank"] == 0) if c["FEAS"].any() else [int(np.argmin(c["CV"]))]
 
     # -- the generation on the columns alone ---------------------------------------------------------
+    def _column_sampling(self) -> bool:
+        """Whether pymoo's ``Initialization.do`` is :meth:`_sampled`: ``FloatRandomSampling`` without a
+        repair, the algorithm's duplicate elimination (:func:`_defaults`), nothing reading the individuals."""
+        ini = self.initialization
+        s = ini.sampling
+        return (self.problem is not None and self._plain_generation() and type(s) is FloatRandomSampling
+                and s.vtype is None and s.repair is None
+                and type(ini.repair) is NoRepair and ini.eliminate_duplicates is self.eliminate_duplicates)
+
+    def _sampled(self) -> np.ndarray:
+        """The initial designs of ``Initialization.do`` on arrays: the sampling's own draw, then the rows
+        near an earlier row dropped (:func:`duplicate_rows`, ``DuplicateElimination.do`` of a population
+        against itself); the first row always stays."""
+        X = self.initialization.sampling._do(self.problem, self.pop_size, random_state=self.random_state,
+                                             algorithm=self)
+        return X[~duplicate_rows(X, None, self.eliminate_duplicates.epsilon)]
+
+    def _first(self) -> None:
+        """pymoo's first ``Algorithm.next`` on the columns where :meth:`_column_sampling`, as a later
+        generation: ``infill`` (its ``_initialize`` hook, the initial designs), their evaluation and
+        ``advance`` (``_initialize_advance``: the survival of all of them, which ranks them)."""
+        if not self._column_sampling():
+            return super().next()
+        self._initialize()
+        X = self._sampled()
+        o = self._evaluated(X)
+        self.n_iter = 1                                   # set by ``_initialize`` already; pymoo's ``advance`` sets it
+        keep, c, _ = self._survivors(o, len(X))
+        self.is_initialized = True
+        self._keep({k: c[k][keep] for k in self._KEYS})
+
     def next(self):
-        """pymoo's ``Algorithm.next`` (infill, evaluation, advance) on the columns once initialised."""
+        """pymoo's ``Algorithm.next`` (infill, evaluation, advance) on the columns (:meth:`_first`, then
+        :meth:`_on_columns`)."""
+        if not self.is_initialized:
+            return self._first()
         if not self._on_columns():
             return super().next()
         c = self._columns()

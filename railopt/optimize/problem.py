@@ -38,7 +38,7 @@ import pandas as pd
 from pymoo.core.problem import Problem
 
 from ..evaluator import evaluate_study
-from ..fast.bounds import bound_violations
+from ..fast.bounds import bound_violations, index_outputs
 from ..study import Study
 
 __all__ = ["StudyProblem", "Bound", "encode", "decode", "objective_matrix", "constraint_matrix", "violations",
@@ -289,18 +289,18 @@ class StudyProblem(Problem):
 
     def outputs(self, table: pd.DataFrame) -> Mapping[str, np.ndarray]:
         """``{"F": ..., "G": ...}`` of an index table: :func:`feasible_rows`, :func:`objective_matrix` and
-        :func:`constraint_matrix` on the one matrix of the columns needed."""
+        :func:`constraint_matrix` on the columns needed (:func:`table_matrix`), in one compiled call
+        (:func:`railopt.fast.bounds.index_outputs`)."""
         read, objectives, bounded, scales = self._layout
-        V = table_matrix(table, read)
-        ok = (V[:, 0] != 0.0) & np.isfinite(V[:, 1:]).all(axis=1)
-        F = V[:, objectives]
-        F[~ok] = INFEASIBLE_F
-        return {"F": F, "G": violations(V[:, bounded], *scales, ok)}
+        R = np.ascontiguousarray(table_matrix(table, read).T)       # the block rows themselves, not a copy
+        F, G = index_outputs(R, objectives, bounded, *scales, INFEASIBLE_F)
+        return {"F": F, "G": G}
 
     @cached_property
-    def _layout(self) -> tuple[list[str], list[int], list[int], tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    def _layout(self) -> tuple[list[str], np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """What :meth:`outputs` reads: ``stable`` and the needed columns, the positions of the objectives
         and of the bounded columns among them, and :func:`bound_scales`."""
         needed = self.needed_columns
-        return (["stable"] + needed, [1 + needed.index(c) for c in self.columns],
-                [1 + needed.index(b.column) for b in self.limits], bound_scales(self.limits, self.penalty_J1sup is not None))
+        return (["stable"] + needed, np.array([1 + needed.index(c) for c in self.columns], dtype=np.int64),
+                np.array([1 + needed.index(b.column) for b in self.limits], dtype=np.int64),
+                bound_scales(self.limits, self.penalty_J1sup is not None))
