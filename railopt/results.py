@@ -79,9 +79,39 @@ def write_text(path: str | Path, text: str) -> Path:
     return atomic_write(path, text.encode())
 
 
+#: the CSVs' number format (pandas' ``float_format``)
+FLOAT_FORMAT = "%.12g"
+#: characters that make Python's csv writer quote a field (``QUOTE_MINIMAL``), and the control characters
+_QUOTED = frozenset(',"\r\n') | frozenset(chr(c) for c in range(32))
+
+
 def csv_bytes(df: pd.DataFrame) -> bytes:
-    """The bytes :func:`write_csv` writes: 12 significant digits, no index column."""
-    return df.to_csv(index=False, float_format="%.12g", lineterminator="\n").encode()
+    """The bytes :func:`write_csv` writes: 12 significant digits, no index column; pandas' ``to_csv``
+    (:func:`_number_csv` where every column is a float, integer or boolean NumPy column)."""
+    out = _number_csv(df)
+    return out if out is not None else df.to_csv(index=False, float_format=FLOAT_FORMAT, lineterminator="\n").encode()
+
+
+def _number_csv(df: pd.DataFrame) -> bytes | None:
+    """What ``df.to_csv(index=False, float_format=FLOAT_FORMAT, lineterminator="\\n")`` gives for a table of
+    at least two float64, int64 or bool NumPy columns whose names need no quotes, without its per-value
+    machinery: each float ``FLOAT_FORMAT % v`` and NaN empty (pandas' ``FloatArrayFormatter`` with its
+    default ``na_rep``), each integer or boolean ``str(v)`` (its object values, as the csv writer writes
+    them); ``None`` for any other table (``tests/test_results.py`` compares the two)."""
+    names = list(df.columns)
+    if len(names) < 2 or not all(type(c) is str and c and _QUOTED.isdisjoint(c) for c in names):
+        return None
+    arrays = []
+    for _, col in df.items():
+        if not (isinstance(col.dtype, np.dtype) and col.dtype in (np.float64, np.int64, np.bool_)):
+            return None
+        arrays.append(col.to_numpy())
+    fmt = FLOAT_FORMAT
+    columns = [[fmt % v if v == v else "" for v in a.tolist()] if a.dtype == np.float64 else [str(v) for v in a.tolist()]
+               for a in arrays]
+    lines = [",".join(names)]
+    lines.extend(",".join(row) for row in zip(*columns))
+    return ("\n".join(lines) + "\n").encode()
 
 
 def write_csv(path: str | Path, df: pd.DataFrame) -> Path:
