@@ -19,12 +19,12 @@ and prints designs/s, their ratio, the largest relative difference of every
 index between the two routes, the fraction of the flop-count limit (34 n^3
 per Bartels–Stewart solve at the full state count n, at the dgemm rate this
 machine reaches in the same run), the wall time of a full ``railopt run
-configs/modal_s4.yaml`` at its shipped settings (references present), without (three runs, each timed between
+configs/modal_s4.yaml`` at its shipped settings (references present), without (five runs, each timed between
 two population-1000 timings, so that the evaluator's throughput inside the run is given against the population-1000
 throughput of the same minutes) and with the criterion refinement, with the share spent outside the evaluator, the
-evaluator's throughput at population 100 against
-population 1000 (the two timed in turns, four population-100 calls after each population-1000 one, so that a
-host whose speed drifts within minutes slows both alike), the first-run kernel compilation in a fresh numba cache
+evaluator's throughput at population 100 against population 1000 (the two timed in turns, four population-100
+calls after each population-1000 one and an untimed one, so that a host whose speed drifts within minutes slows
+both alike), the first-run kernel compilation in a fresh numba cache
 (a subprocess with ``NUMBA_CACHE_DIR`` in a temporary folder) and the time to
 load the compiled cache, what to re-measure at quiet load, and last a
 machine-readable line for modal_s4.
@@ -159,13 +159,18 @@ def time_fast(study, X, reps: int, small: int, small_reps: int = 4):
     drifts within minutes.  Returns the last index table, the best and median whole-population times,
     the median small-call time and the median over the rounds of each round's small-population
     throughput (its median call) over its whole-population throughput: typical calls on both sides,
-    where a best of 32 small calls against a best of 8 whole ones would favour the small."""
+    where a best of 32 small calls against a best of 8 whole ones would favour the small.
+
+    Each round's small calls follow one untimed small call: the first call after a whole-population
+    call finds the caches full of that call's arrays and ran 12-15 % slower than the fifth to eighth (medians
+    of ten rounds, both studies), and a run makes small calls only."""
     values, part = study.design_values(X), study.design_values(X[:small])
     times, small_times, ratios = [], [], []
     for _ in range(reps):
         t0 = time.perf_counter()
         df = evaluator.evaluate(values, study.config)
         times.append(time.perf_counter() - t0)
+        evaluator.evaluate(part, study.config)
         round_times = []
         for _ in range(small_reps):
             t0 = time.perf_counter()
