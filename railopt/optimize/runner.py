@@ -419,15 +419,14 @@ class Recorder(Callback):
 
 # ----------------------------------------------------------------------------- front
 
-def front_table(study: Study, problem: StudyProblem, arrays: dict[str, np.ndarray]) -> pd.DataFrame:
+def front_table(study: Study, arrays: dict[str, np.ndarray]) -> pd.DataFrame:
     """Non-dominated feasible designs of a population (its :func:`algorithm_arrays`): parameter columns
     with units, then every index."""
-    X, F, CV = arrays["X"], arrays["F"], arrays["CV"]
-    feas = np.asarray(CV, float).reshape(len(X), -1)[:, 0] <= 0
+    feas = arrays["CV"][:, 0] <= 0
     params = [f.column for f in study.free]
     if not feas.any():
         return pd.DataFrame(columns=params + study.objective_columns)
-    Z, F = np.asarray(X, float)[feas], np.asarray(F, float)[feas]
+    Z, F = arrays["X"][feas], arrays["F"][feas]
     nd = NonDominatedSorting().do(F, only_non_dominated_front=True)
     Z = Z[np.sort(nd)]
     _, first = np.unique(Z, axis=0, return_index=True)
@@ -766,7 +765,7 @@ def run_study(study: Study, *, resume: bool = False, force: bool = False, progre
         opt_time = recorder.elapsed()
         history = recorder.rows()
         n_eval = int(algorithm.evaluator.n_eval)
-        front = front_table(study, problem, algorithm_arrays(algorithm))
+        front = front_table(study, algorithm_arrays(algorithm))
         t_post = time.perf_counter()
         criteria, cinfo = criteria_table(study, front, s0, root, penalty.value, log=log)
         front, mapping, refined_rows = merge_front(study, front, criteria)
@@ -780,7 +779,8 @@ def run_study(study: Study, *, resume: bool = False, force: bool = False, progre
             "study": study.name, "file": study.path, "kind": study.kind,
             "layout": study.config.layout, "strategy": study.config.strategy, "actuator": study.config.actuator,
             "versions": _versions(), "seed": study.seed, "algorithm": study.optimizer.algorithm,
-            "pop": study.optimizer.pop, "generations": int(history[-1]["generation"]) if history else 0, "evaluations": n_eval,
+            "pop": study.optimizer.pop, "generations": int(history[-1]["generation"]) if history else 0,
+            "evaluations": n_eval,
             "wall_time_s": None, "optimisation_time_s": round(opt_time, 3),
             "evaluations_per_s": round(n_eval / opt_time, 2) if opt_time > 0 else None,
             "evaluation_failures": problem.failures, "first_failure": problem.failure_message or None,
